@@ -1,0 +1,3 @@
+add_executable(sutura_cli sutura_cli.cpp)
+set_target_properties(sutura_cli PROPERTIES OUTPUT_NAME sutura)
+target_link_libraries(sutura_cli PRIVATE sutura sutura_warnings)

@@ -1,0 +1,10 @@
+find_package(benchmark REQUIRED)
+# Each bench_*.cpp is its own executable; none runs in the default test suite.
+file(GLOB _bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(src ${_bench_sources})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE sutura sutura_warnings benchmark::benchmark sutura_bullet fcl ccd)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE SUTURA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endforeach()

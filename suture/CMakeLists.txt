@@ -1,0 +1,2 @@
+# suture: rigid-link thread, constraint nodes, tension, sliding, knot. Sees tissue and collision.
+sutura_module(suture PUBLIC sutura_tissue)

@@ -1,0 +1,57 @@
+// Closed triangle surface meshes: the tissue's rest geometry.
+#pragma once
+
+#include <sutura/core/types.hpp>
+
+#include <string>
+#include <vector>
+
+namespace sutura::tissue {
+
+// Vertices in metres, one column each; triangles counter-clockwise seen from
+// outside (outward normals).
+struct TriangleMesh {
+  Points3 vertices;
+  std::vector<Triangle> triangles;
+
+  int vertexCount() const { return static_cast<int>(vertices.cols()); }
+  int triangleCount() const { return static_cast<int>(triangles.size()); }
+};
+
+// An undirected edge with the (one or two) triangles that share it.
+struct MeshEdge {
+  int v0 = -1, v1 = -1;        // v0 < v1
+  int tri0 = -1, tri1 = -1;    // tri1 == -1 on a boundary edge
+  int opposite0 = -1, opposite1 = -1;  // the vertex of tri0 / tri1 not on the edge
+};
+
+// Edges sorted by (v0, v1): deterministic.
+std::vector<MeshEdge> buildEdges(const TriangleMesh& mesh);
+
+// Area-weighted vertex normals (unit, outward).
+Points3 vertexNormals(const Points3& vertices, const std::vector<Triangle>& triangles);
+
+// Signed enclosed volume (positive for a closed mesh with outward normals), m^3.
+double signedVolume(const TriangleMesh& mesh);
+
+struct MeshCheckOptions {
+  bool require_closed = true;
+  // A triangle whose area is below this fraction of the mean is degenerate.
+  double min_area_fraction = 1e-6;
+};
+
+// Throws InputError naming the first bad element ("vertex 12", "triangle 40",
+// "edge (3, 9)") if the mesh has non-finite vertices, out-of-range or repeated
+// indices, degenerate triangles, an edge in more than two triangles, a
+// non-manifold vertex, inconsistent orientation, a boundary edge (when closed
+// is required) or inward normals. `source` prefixes the message (a file name).
+void validateMesh(const TriangleMesh& mesh, const std::string& source = "mesh",
+                  const MeshCheckOptions& options = {});
+
+// Reads a triangle OBJ (through tinyobjloader); faces with more than three
+// corners are rejected rather than silently fan-triangulated.
+TriangleMesh loadObj(const std::string& path);
+// Writes v / f records with 17 significant digits (round-trips doubles).
+void saveObj(const std::string& path, const Points3& vertices, const std::vector<Triangle>& triangles);
+
+}  // namespace sutura::tissue
