@@ -1,0 +1,87 @@
+// Scene definitions: what a world is built from. A scene builds only what it
+// declares. The JSON format is in docs/scene-format.md; every field here has
+// the default documented there.
+#pragma once
+
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/material.hpp>
+#include <sutura/tissue/vessel.hpp>
+
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace sutura {
+
+enum class ModelKind {
+  kSurface,    // every surface vertex simulated
+  kLocalized,  // LR: only vertices inside localization regions move
+  kHybrid,     // surface with localization + centerline, surface rebuilt from it
+};
+const char* toString(ModelKind kind);
+
+// Pinned (clamped) vertices.
+struct PinDef {
+  enum class Kind { kEnds, kVertices, kBox };
+  Kind kind = Kind::kEnds;
+  // kEnds: vertices within `end_extent` (m, along the axis) of either end of the
+  // mesh's axis-aligned bounding box in z; 0 pins the end rings and cap apexes.
+  double end_extent = 0.0;
+  std::vector<int> vertices;  // kVertices
+  Vec3 box_min = Vec3::Zero(), box_max = Vec3::Zero();  // kBox, m
+};
+
+struct TissueDef {
+  std::string mesh_asset;  // OBJ path (relative to the scene file); empty: generate `vessel`
+  tissue::VesselDef vessel;
+  tissue::MaterialDef material;
+  ModelKind model = ModelKind::kSurface;
+  tissue::IntegratorDef integrator;
+  std::vector<PinDef> pins;
+};
+
+// A scripted load in newtons.
+struct LoadDef {
+  enum class Target {
+    kVertexNormal,    // one vertex, along its inward rest normal
+    kRandomVertices,  // `count` vertices drawn with `seed`, along `direction`
+  };
+  enum class Profile { kStep, kRamp };
+  Target target = Target::kVertexNormal;
+  int vertex = 0;
+  int count = 10;
+  std::uint64_t seed = 1;
+  Vec3 direction = Vec3(0, -1, 0);  // normalised on load
+  double force = 0.05;  // N, total: split equally over the vertices of a kRandomVertices load
+  Profile profile = Profile::kStep;
+  double start = 0.0;      // s
+  double ramp_time = 0.0;  // s, kRamp: linear from 0 to `force` over this time
+  double end = std::numeric_limits<double>::infinity();  // s, load removed at this time
+};
+
+struct OutputDef {
+  bool trace = true;       // trace.csv
+  bool summary = true;     // summary.json
+  bool final_mesh = true;  // final.obj
+};
+
+struct SceneDef {
+  std::string name = "scene";
+  TissueDef tissue;
+  double time_step = 1.0e-3;  // s, one frame
+  double duration = 0.1;      // s
+  Vec3 gravity = Vec3::Zero();  // m/s^2
+  std::vector<LoadDef> loads;
+  OutputDef outputs;
+  std::string base_dir;  // where relative asset paths resolve (the scene file's folder)
+};
+
+// Parses and validates a scene. Throws InputError whose where() is a JSON
+// pointer to the offending field ("/tissue/material/youngs_modulus").
+SceneDef parseScene(const std::string& json_text, const std::string& base_dir = ".");
+SceneDef loadSceneFile(const std::string& path);
+// Checks a def built in code; the same checks parseScene applies.
+void validate(const SceneDef& def);
+
+}  // namespace sutura
