@@ -1,0 +1,767 @@
+// Scene loading: JSON text -> SceneDef, and the checks every SceneDef passes
+// before a world is built from it. The format is in docs/scene-format.md.
+//
+// Parsing runs in two passes. The reader walks the JSON document and fills a
+// SceneDef, rejecting malformed text, wrong types, unknown fields and bad enum
+// names. The checker then applies the semantic limits (positive stiffness,
+// sane time step, ...). The checker is shared with validate(const SceneDef&),
+// so a def built in code passes exactly the checks a scene file does; only the
+// naming of fields differs (JSON pointers here, "SceneDef::loads[2].force"
+// there).
+#include <sutura/engine/scene.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <initializer_list>
+#include <limits>
+#include <set>
+#include <sstream>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace sutura {
+
+const char* toString(ModelKind kind) {
+  switch (kind) {
+    case ModelKind::kSurface: return "surface";
+    case ModelKind::kLocalized: return "lr";
+    case ModelKind::kHybrid: return "hybrid";
+  }
+  return "unknown";
+}
+
+namespace {
+
+using nlohmann::json;
+
+// ---------------------------------------------------------------------------
+// Text helpers
+
+std::string formatNumber(double value) {
+  if (std::isnan(value)) return "nan";
+  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
+  char buffer[64];
+  const auto result = std::to_chars(buffer, buffer + sizeof buffer, value);
+  return std::string(buffer, result.ptr);
+}
+
+std::string formatVec3(const Vec3& v) {
+  return "[" + formatNumber(v.x()) + ", " + formatNumber(v.y()) + ", " + formatNumber(v.z()) + "]";
+}
+
+// Cuts a string for an error message without splitting a UTF-8 sequence.
+std::string truncated(const std::string& text, std::size_t max_bytes = 64) {
+  if (text.size() <= max_bytes) return text;
+  std::size_t end = max_bytes;
+  while (end > 0 && (static_cast<unsigned char>(text[end]) & 0xC0) == 0x80) --end;
+  return text.substr(0, end) + "...";
+}
+
+// Built by appending: GCC 12 warns falsely (-Wrestrict) on "literal" + string&&.
+std::string quotedText(const std::string& text) {
+  std::string quoted = "\"";
+  quoted += truncated(text);
+  quoted += '"';
+  return quoted;
+}
+
+// A JSON value as it appears in an error message. Containers are named, not
+// dumped: dumping recurses, and a hostile document can nest a million deep.
+std::string describe(const json& value) {
+  switch (value.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return value.get<bool>() ? "true" : "false";
+    case json::value_t::string: return "the string " + quotedText(value.get_ref<const std::string&>());
+    case json::value_t::number_integer: return std::to_string(value.get<std::int64_t>());
+    case json::value_t::number_unsigned: return std::to_string(value.get<std::uint64_t>());
+    case json::value_t::number_float: return formatNumber(value.get<double>());
+    case json::value_t::array: return "an array of " + std::to_string(value.size()) + " elements";
+    case json::value_t::object: return "an object";
+    case json::value_t::binary: return "binary data";
+    case json::value_t::discarded: return "a discarded value";
+  }
+  return "an unknown value";
+}
+
+// RFC 6901: '~' and '/' inside a reference token are escaped as ~0 and ~1.
+std::string escapePointerToken(std::string_view token) {
+  std::string escaped;
+  escaped.reserve(token.size());
+  for (const char c : token) {
+    if (c == '~') escaped += "~0";
+    else if (c == '/') escaped += "~1";
+    else escaped += c;
+  }
+  return escaped;
+}
+
+std::string joinNames(std::initializer_list<const char*> names) {
+  std::string text;
+  for (const char* name : names) {
+    if (!text.empty()) text += ", ";
+    text += name;
+  }
+  return text;
+}
+
+// Levenshtein distance, for "did you mean" hints on unknown fields.
+std::size_t editDistance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
+// The message of an InputError without its "where: " prefix.
+std::string messageOf(const InputError& error) {
+  const std::string what = error.what();
+  const std::string prefix = error.where() + ": ";
+  return what.compare(0, prefix.size(), prefix) == 0 ? what.substr(prefix.size()) : what;
+}
+
+// ---------------------------------------------------------------------------
+// Field names for the checker: JSON pointers for parsed scenes, C++ member
+// paths for defs built in code.
+
+class FieldPath {
+ public:
+  static FieldPath jsonPointer() { return FieldPath(true, ""); }
+  static FieldPath member(std::string root) { return FieldPath(false, std::move(root) + "::"); }
+
+  FieldPath field(std::string_view name) const {
+    if (pointer_) return FieldPath(true, path_ + "/" + std::string(name));
+    const bool at_root = path_.ends_with("::");
+    return FieldPath(false, path_ + (at_root ? "" : ".") + std::string(name));
+  }
+  FieldPath index(std::size_t i) const {
+    return FieldPath(pointer_, path_ + (pointer_ ? "/" + std::to_string(i) : "[" + std::to_string(i) + "]"));
+  }
+  // TissueDef::vessel is "tissue": {"mesh": {"vessel": ...}} in JSON.
+  FieldPath vessel() const { return pointer_ ? field("mesh").field("vessel") : field("vessel"); }
+
+  const std::string& str() const { return path_; }
+
+ private:
+  FieldPath(bool pointer, std::string path) : pointer_(pointer), path_(std::move(path)) {}
+  bool pointer_;
+  std::string path_;
+};
+
+// ---------------------------------------------------------------------------
+// Semantic checks, shared by parseScene and validate(const SceneDef&).
+
+// More steps than this is a unit mistake (a duration in ms, a step in us),
+// and would run for days: 10^9 frames of 1 ms is 11.6 simulated days.
+constexpr double kMaxStepCount = 1.0e9;
+// One frame longer than this is not a real-time step; it is almost always a
+// time step typed in milliseconds.
+constexpr double kMaxTimeStep = 0.1;
+
+void checkFinite(double value, const FieldPath& where, std::string_view unit) {
+  if (!std::isfinite(value))
+    throw InputError(where.str(), "must be a finite number, got " + formatNumber(value) +
+                                      (unit.empty() ? "" : " " + std::string(unit)));
+}
+
+void checkNonNegative(double value, const FieldPath& where, std::string_view unit) {
+  checkFinite(value, where, unit);
+  if (!(value >= 0.0))
+    throw InputError(where.str(), "must be >= 0, got " + formatNumber(value) +
+                                      (unit.empty() ? "" : " " + std::string(unit)));
+}
+
+void checkFiniteVec3(const Vec3& v, const FieldPath& where) {
+  if (!v.allFinite()) throw InputError(where.str(), "must be finite, got " + formatVec3(v));
+}
+
+void checkVessel(const tissue::VesselDef& vessel, const FieldPath& where) {
+  try {
+    tissue::validate(vessel);
+  } catch (const InputError& error) {
+    // tissue::validate(VesselDef) names fields "vessel.<member>": re-root them.
+    std::string field = error.where();
+    const std::string prefix = "vessel.";
+    if (field.compare(0, prefix.size(), prefix) == 0) field = field.substr(prefix.size());
+    throw InputError(where.field(field).str(), messageOf(error));
+  }
+}
+
+void checkPin(const PinDef& pin, const FieldPath& where) {
+  switch (pin.kind) {
+    case PinDef::Kind::kEnds:
+      checkNonNegative(pin.end_extent, where.field("end_extent"), "m");
+      return;
+    case PinDef::Kind::kVertices:
+      if (pin.vertices.empty())
+        throw InputError(where.field("vertices").str(), "a \"vertices\" pin needs at least one vertex");
+      for (std::size_t i = 0; i < pin.vertices.size(); ++i) {
+        if (pin.vertices[i] < 0)
+          throw InputError(where.field("vertices").index(i).str(),
+                           "vertex index must be >= 0, got " + std::to_string(pin.vertices[i]));
+      }
+      return;
+    case PinDef::Kind::kBox:
+      checkFiniteVec3(pin.box_min, where.field("box_min"));
+      checkFiniteVec3(pin.box_max, where.field("box_max"));
+      for (int axis = 0; axis < 3; ++axis) {
+        if (pin.box_min[axis] > pin.box_max[axis])
+          throw InputError(where.field("box_max").str(),
+                           std::string("box_max ") + formatVec3(pin.box_max) + " m is below box_min " +
+                               formatVec3(pin.box_min) + " m in " + "xyz"[axis]);
+      }
+      return;
+  }
+  throw InputError(where.field("kind").str(),
+                   "invalid PinDef::Kind value " + std::to_string(static_cast<int>(pin.kind)));
+}
+
+void checkLoad(const LoadDef& load, const FieldPath& where) {
+  switch (load.target) {
+    case LoadDef::Target::kVertexNormal:
+      // The upper bound depends on the mesh; the world checks it.
+      if (load.vertex < 0)
+        throw InputError(where.field("vertex").str(),
+                         "vertex index must be >= 0, got " + std::to_string(load.vertex));
+      break;
+    case LoadDef::Target::kRandomVertices:
+      if (load.count < 1)
+        throw InputError(where.field("count").str(), "must be >= 1, got " + std::to_string(load.count));
+      checkFiniteVec3(load.direction, where.field("direction"));
+      // stableNorm: a direction of 1e-200 is tiny but still a direction.
+      if (!(load.direction.stableNorm() > 0.0))
+        throw InputError(where.field("direction").str(),
+                         "must be a non-zero vector, got " + formatVec3(load.direction));
+      break;
+    default:
+      throw InputError(where.field("target").str(), "invalid LoadDef::Target value " +
+                                                        std::to_string(static_cast<int>(load.target)));
+  }
+  checkFinite(load.force, where.field("force"), "N");
+  switch (load.profile) {
+    case LoadDef::Profile::kStep:
+    case LoadDef::Profile::kRamp: break;
+    default:
+      throw InputError(where.field("profile").str(), "invalid LoadDef::Profile value " +
+                                                         std::to_string(static_cast<int>(load.profile)));
+  }
+  checkNonNegative(load.start, where.field("start"), "s");
+  checkNonNegative(load.ramp_time, where.field("ramp_time"), "s");
+  // end = +inf (the default) means "never removed".
+  if (std::isnan(load.end) || load.end == -std::numeric_limits<double>::infinity())
+    throw InputError(where.field("end").str(), "must be a time in s, got " + formatNumber(load.end));
+  if (load.end < load.start)
+    throw InputError(where.field("end").str(), "end " + formatNumber(load.end) +
+                                                   " s is before start " + formatNumber(load.start) + " s");
+}
+
+void checkScene(const SceneDef& scene, const FieldPath& root) {
+  const FieldPath time_step = root.field("time_step");
+  checkFinite(scene.time_step, time_step, "s");
+  if (!(scene.time_step > 0.0))
+    throw InputError(time_step.str(), "must be > 0, got " + formatNumber(scene.time_step) + " s");
+  if (scene.time_step > kMaxTimeStep)
+    throw InputError(time_step.str(), "time step " + formatNumber(scene.time_step) +
+                                          " s is too large (limit " + formatNumber(kMaxTimeStep) +
+                                          " s); the time step is one frame in seconds, e.g. 0.001 for 1 ms");
+  const FieldPath duration = root.field("duration");
+  checkNonNegative(scene.duration, duration, "s");
+  if (scene.duration / scene.time_step > kMaxStepCount)
+    throw InputError(duration.str(), "duration " + formatNumber(scene.duration) + " s at a time step of " +
+                                         formatNumber(scene.time_step) + " s is more than " +
+                                         formatNumber(kMaxStepCount) + " steps");
+  checkFiniteVec3(scene.gravity, root.field("gravity"));
+
+  const FieldPath tissue = root.field("tissue");
+  checkVessel(scene.tissue.vessel, tissue.vessel());
+  tissue::validate(scene.tissue.material, tissue.field("material").str());
+  switch (scene.tissue.model) {
+    case ModelKind::kSurface:
+    case ModelKind::kLocalized:
+    case ModelKind::kHybrid: break;
+    default:
+      throw InputError(tissue.field("model").str(), "invalid ModelKind value " +
+                                                        std::to_string(static_cast<int>(scene.tissue.model)));
+  }
+  tissue::validate(scene.tissue.integrator, tissue.field("integrator").str());
+  const FieldPath pins = tissue.field("pins");
+  for (std::size_t i = 0; i < scene.tissue.pins.size(); ++i) checkPin(scene.tissue.pins[i], pins.index(i));
+
+  const FieldPath loads = root.field("loads");
+  for (std::size_t i = 0; i < scene.loads.size(); ++i) checkLoad(scene.loads[i], loads.index(i));
+}
+
+// ---------------------------------------------------------------------------
+// Reader: JSON document -> SceneDef. Every error names the JSON pointer.
+
+template <typename Enum>
+struct EnumName {
+  const char* name;
+  Enum value;
+};
+
+class Reader {
+ public:
+  // An object whose keys must all be in `allowed`. `kind_allowed`, when given,
+  // is the subset that applies to the object's kind (say, a "box" pin), named
+  // by `kind_label` in the message.
+  static void requireObject(const json& value, const std::string& where) {
+    if (!value.is_object()) throw InputError(where, "expected an object, got " + describe(value));
+  }
+
+  static void checkKeys(const json& object, const std::string& where,
+                        std::initializer_list<const char*> allowed) {
+    for (const auto& [key, value] : object.items()) {
+      if (std::find_if(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; }) !=
+          allowed.end())
+        continue;
+      std::string message = "unknown field " + quotedText(key);
+      // Suggest the closest allowed name for a likely typo.
+      const char* best = nullptr;
+      std::size_t best_distance = 3;
+      if (key.size() < 64) {
+        for (const char* name : allowed) {
+          const std::size_t d = editDistance(key, name);
+          if (d < best_distance) {
+            best_distance = d;
+            best = name;
+          }
+        }
+      }
+      if (best) message += " (did you mean \"" + std::string(best) + "\"?)";
+      message += "; allowed: " + joinNames(allowed);
+      throw InputError(where + "/" + escapePointerToken(key), message);
+    }
+  }
+
+  // Keys valid for the object in general but not for its kind.
+  static void checkKindKeys(const json& object, const std::string& where,
+                            std::initializer_list<const char*> kind_allowed, const std::string& kind_label) {
+    for (const auto& [key, value] : object.items()) {
+      if (std::find_if(kind_allowed.begin(), kind_allowed.end(), [&](const char* a) { return key == a; }) !=
+          kind_allowed.end())
+        continue;
+      throw InputError(where + "/" + escapePointerToken(key),
+                       "field " + quotedText(key) + " does not apply to " + kind_label +
+                           "; it takes: " + joinNames(kind_allowed));
+    }
+  }
+
+  static const json* find(const json& object, const char* key) {
+    const auto it = object.find(key);
+    return it == object.end() ? nullptr : &*it;
+  }
+
+  static double number(const json& value, const std::string& where, std::string_view unit) {
+    if (!value.is_number())
+      throw InputError(where, "expected a number" + (unit.empty() ? std::string() : " in " + std::string(unit)) +
+                                  ", got " + describe(value));
+    const double x = value.get<double>();
+    // The parser already rejects overflowing literals; keep the check here so
+    // the reader does not depend on that.
+    if (!std::isfinite(x)) throw InputError(where, "must be a finite number, got " + formatNumber(x));
+    return x;
+  }
+
+  // An integer in [min, max]. An integral float (3.0, 1e3) is accepted: JSON
+  // writers are free to print integers that way.
+  static long double integer(const json& value, const std::string& where, long double min, long double max) {
+    long double x = 0;
+    if (value.is_number_unsigned()) {
+      x = static_cast<long double>(value.get<std::uint64_t>());
+    } else if (value.is_number_integer()) {
+      x = static_cast<long double>(value.get<std::int64_t>());
+    } else if (value.is_number_float()) {
+      const double d = value.get<double>();
+      if (!std::isfinite(d) || std::floor(d) != d)
+        throw InputError(where, "expected an integer, got " + describe(value));
+      x = d;
+    } else {
+      throw InputError(where, "expected an integer, got " + describe(value));
+    }
+    if (x < min || x > max)
+      throw InputError(where, "integer " + describe(value) + " is out of range [" +
+                                  formatNumber(static_cast<double>(min)) + ", " +
+                                  formatNumber(static_cast<double>(max)) + "]");
+    return x;
+  }
+
+  static int intValue(const json& value, const std::string& where) {
+    return static_cast<int>(integer(value, where, std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
+  }
+
+  static std::uint64_t uint64Value(const json& value, const std::string& where) {
+    if (value.is_number_unsigned()) return value.get<std::uint64_t>();
+    if (value.is_number_integer()) {
+      throw InputError(where, "expected a non-negative integer, got " + describe(value));
+    }
+    // 2^64 itself is not representable; the largest double below it is.
+    const long double x = integer(value, where, 0, 18446744073709549568.0L);
+    return static_cast<std::uint64_t>(x);
+  }
+
+  static bool boolean(const json& value, const std::string& where) {
+    if (!value.is_boolean()) throw InputError(where, "expected true or false, got " + describe(value));
+    return value.get<bool>();
+  }
+
+  static std::string string(const json& value, const std::string& where) {
+    if (!value.is_string()) throw InputError(where, "expected a string, got " + describe(value));
+    return value.get<std::string>();
+  }
+
+  static Vec3 vec3(const json& value, const std::string& where, std::string_view unit) {
+    if (!value.is_array() || value.size() != 3)
+      throw InputError(where, "expected an array of 3 numbers [x, y, z]" +
+                                  (unit.empty() ? std::string() : " in " + std::string(unit)) + ", got " +
+                                  describe(value));
+    Vec3 v;
+    for (int i = 0; i < 3; ++i) v[i] = number(value[static_cast<std::size_t>(i)], where + "/" + std::to_string(i), unit);
+    return v;
+  }
+
+  template <typename Enum, std::size_t N>
+  static Enum enumValue(const json& value, const std::string& where, const EnumName<Enum> (&names)[N]) {
+    std::string valid;
+    for (const auto& entry : names) valid += (valid.empty() ? "" : ", ") + std::string("\"") + entry.name + "\"";
+    if (!value.is_string()) throw InputError(where, "expected one of " + valid + ", got " + describe(value));
+    const auto& text = value.get_ref<const std::string&>();
+    for (const auto& entry : names) {
+      if (text == entry.name) return entry.value;
+    }
+    throw InputError(where, "unknown value " + quotedText(text) + "; valid: " + valid);
+  }
+};
+
+constexpr EnumName<ModelKind> kModelNames[] = {
+    {"surface", ModelKind::kSurface}, {"lr", ModelKind::kLocalized}, {"hybrid", ModelKind::kHybrid}};
+constexpr EnumName<PinDef::Kind> kPinKindNames[] = {
+    {"ends", PinDef::Kind::kEnds}, {"vertices", PinDef::Kind::kVertices}, {"box", PinDef::Kind::kBox}};
+constexpr EnumName<LoadDef::Target> kTargetNames[] = {
+    {"vertex_normal", LoadDef::Target::kVertexNormal}, {"random_vertices", LoadDef::Target::kRandomVertices}};
+constexpr EnumName<LoadDef::Profile> kProfileNames[] = {
+    {"step", LoadDef::Profile::kStep}, {"ramp", LoadDef::Profile::kRamp}};
+
+// Reads `object[key]` into `out` with `read` when present.
+template <typename T, typename Read>
+void optional(const json& object, const std::string& where, const char* key, T& out, Read read) {
+  if (const json* value = Reader::find(object, key)) out = read(*value, where + "/" + key);
+}
+
+auto numberIn(std::string_view unit) {
+  return [unit](const json& v, const std::string& w) { return Reader::number(v, w, unit); };
+}
+auto vec3In(std::string_view unit) {
+  return [unit](const json& v, const std::string& w) { return Reader::vec3(v, w, unit); };
+}
+constexpr auto kInt = [](const json& v, const std::string& w) { return Reader::intValue(v, w); };
+constexpr auto kBool = [](const json& v, const std::string& w) { return Reader::boolean(v, w); };
+
+void readMaterial(const json& j, const std::string& where, tissue::MaterialDef& m) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"youngs_modulus", "poisson_ratio", "thickness", "density", "damping_ratio", "nodal_drag"});
+  optional(j, where, "youngs_modulus", m.youngs_modulus, numberIn("Pa"));
+  optional(j, where, "poisson_ratio", m.poisson_ratio, numberIn(""));
+  optional(j, where, "thickness", m.thickness, numberIn("m"));
+  optional(j, where, "density", m.density, numberIn("kg/m^3"));
+  optional(j, where, "damping_ratio", m.damping_ratio, numberIn(""));
+  optional(j, where, "nodal_drag", m.nodal_drag, numberIn("N s/m"));
+}
+
+void readVessel(const json& j, const std::string& where, tissue::VesselDef& v) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"radius", "length", "rings", "around"});
+  optional(j, where, "radius", v.radius, numberIn("m"));
+  optional(j, where, "length", v.length, numberIn("m"));
+  optional(j, where, "rings", v.rings, kInt);
+  optional(j, where, "around", v.around, kInt);
+}
+
+void readMesh(const json& j, const std::string& where, const std::string& base_dir, TissueDef& tissue) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"asset", "vessel"});
+  const json* asset = Reader::find(j, "asset");
+  const json* vessel = Reader::find(j, "vessel");
+  if (asset && vessel)
+    throw InputError(where, "give either \"asset\" (an OBJ file) or \"vessel\" (a generated tube), not both");
+  if (!asset && !vessel)
+    throw InputError(where, "needs \"asset\" (an OBJ file) or \"vessel\" (a generated tube)");
+  if (vessel) {
+    readVessel(*vessel, where + "/vessel", tissue.vessel);
+    return;
+  }
+  const std::string asset_where = where + "/asset";
+  const std::string path = Reader::string(*asset, asset_where);
+  if (path.empty()) throw InputError(asset_where, "must be a file path, got an empty string");
+  if (path.find('\0') != std::string::npos) throw InputError(asset_where, "file path contains a NUL character");
+  std::filesystem::path resolved(path);
+  if (resolved.is_relative()) resolved = std::filesystem::path(base_dir.empty() ? "." : base_dir) / resolved;
+  tissue.mesh_asset = resolved.lexically_normal().string();
+}
+
+void readIntegrator(const json& j, const std::string& where, tissue::IntegratorDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where,
+                    {"kind", "substeps", "newton_tolerance", "max_newton_iterations", "chord_iterations", "max_speed"});
+  if (const json* kind = Reader::find(j, "kind")) {
+    const std::string kind_where = where + "/kind";
+    if (!kind->is_string())
+      throw InputError(kind_where, "expected one of \"symplectic_euler\", \"implicit_euler\", \"fast_implicit\", got " +
+                                       describe(*kind));
+    d.kind = tissue::integratorKindFromString(kind->get<std::string>(), kind_where);
+  }
+  optional(j, where, "substeps", d.substeps, kInt);
+  optional(j, where, "newton_tolerance", d.newton_tolerance, numberIn(""));
+  optional(j, where, "max_newton_iterations", d.max_newton_iterations, kInt);
+  optional(j, where, "chord_iterations", d.chord_iterations, kInt);
+  optional(j, where, "max_speed", d.max_speed, numberIn("m/s"));
+}
+
+PinDef readPin(const json& j, const std::string& where) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"kind", "end_extent", "vertices", "box_min", "box_max"});
+  PinDef pin;
+  optional(j, where, "kind", pin.kind,
+           [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kPinKindNames); });
+  switch (pin.kind) {
+    case PinDef::Kind::kEnds:
+      Reader::checkKindKeys(j, where, {"kind", "end_extent"}, "an \"ends\" pin");
+      optional(j, where, "end_extent", pin.end_extent, numberIn("m"));
+      break;
+    case PinDef::Kind::kVertices: {
+      Reader::checkKindKeys(j, where, {"kind", "vertices"}, "a \"vertices\" pin");
+      const json* vertices = Reader::find(j, "vertices");
+      if (!vertices) throw InputError(where + "/vertices", "missing required field \"vertices\" of a \"vertices\" pin");
+      if (!vertices->is_array())
+        throw InputError(where + "/vertices", "expected an array of vertex indices, got " + describe(*vertices));
+      pin.vertices.reserve(vertices->size());
+      for (std::size_t i = 0; i < vertices->size(); ++i)
+        pin.vertices.push_back(Reader::intValue((*vertices)[i], where + "/vertices/" + std::to_string(i)));
+      break;
+    }
+    case PinDef::Kind::kBox:
+      Reader::checkKindKeys(j, where, {"kind", "box_min", "box_max"}, "a \"box\" pin");
+      // A box with a defaulted corner at the origin is almost surely a mistake.
+      for (const char* corner : {"box_min", "box_max"}) {
+        if (!Reader::find(j, corner))
+          throw InputError(where + "/" + corner, std::string("missing required field \"") + corner + "\" of a \"box\" pin");
+      }
+      optional(j, where, "box_min", pin.box_min, vec3In("m"));
+      optional(j, where, "box_max", pin.box_max, vec3In("m"));
+      break;
+  }
+  return pin;
+}
+
+void readTissue(const json& j, const std::string& where, const std::string& base_dir, TissueDef& tissue) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"mesh", "material", "model", "integrator", "pins"});
+  if (const json* mesh = Reader::find(j, "mesh")) readMesh(*mesh, where + "/mesh", base_dir, tissue);
+  if (const json* material = Reader::find(j, "material")) readMaterial(*material, where + "/material", tissue.material);
+  optional(j, where, "model", tissue.model,
+           [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kModelNames); });
+  if (const json* integrator = Reader::find(j, "integrator"))
+    readIntegrator(*integrator, where + "/integrator", tissue.integrator);
+  if (const json* pins = Reader::find(j, "pins")) {
+    const std::string pins_where = where + "/pins";
+    if (!pins->is_array()) throw InputError(pins_where, "expected an array of pins, got " + describe(*pins));
+    for (std::size_t i = 0; i < pins->size(); ++i)
+      tissue.pins.push_back(readPin((*pins)[i], pins_where + "/" + std::to_string(i)));
+  }
+}
+
+LoadDef readLoad(const json& j, const std::string& where) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where,
+                    {"target", "vertex", "count", "seed", "direction", "force", "profile", "start", "ramp_time", "end"});
+  LoadDef load;
+  optional(j, where, "target", load.target,
+           [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kTargetNames); });
+  optional(j, where, "profile", load.profile,
+           [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kProfileNames); });
+  const bool ramp = load.profile == LoadDef::Profile::kRamp;
+  if (load.target == LoadDef::Target::kVertexNormal) {
+    if (ramp)
+      Reader::checkKindKeys(j, where, {"target", "vertex", "force", "profile", "start", "ramp_time", "end"},
+                            "a \"vertex_normal\" load");
+    else
+      Reader::checkKindKeys(j, where, {"target", "vertex", "force", "profile", "start", "end"},
+                            "a \"vertex_normal\" load with a \"step\" profile");
+  } else {
+    if (ramp)
+      Reader::checkKindKeys(j, where,
+                            {"target", "count", "seed", "direction", "force", "profile", "start", "ramp_time", "end"},
+                            "a \"random_vertices\" load");
+    else
+      Reader::checkKindKeys(j, where, {"target", "count", "seed", "direction", "force", "profile", "start", "end"},
+                            "a \"random_vertices\" load with a \"step\" profile");
+  }
+  optional(j, where, "vertex", load.vertex, kInt);
+  optional(j, where, "count", load.count, kInt);
+  optional(j, where, "seed", load.seed,
+           [](const json& v, const std::string& w) { return Reader::uint64Value(v, w); });
+  optional(j, where, "direction", load.direction, vec3In(""));
+  optional(j, where, "force", load.force, numberIn("N"));
+  optional(j, where, "start", load.start, numberIn("s"));
+  optional(j, where, "ramp_time", load.ramp_time, numberIn("s"));
+  optional(j, where, "end", load.end, numberIn("s"));
+  return load;
+}
+
+void readOutputs(const json& j, const std::string& where, OutputDef& outputs) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"trace", "summary", "final_mesh"});
+  optional(j, where, "trace", outputs.trace, kBool);
+  optional(j, where, "summary", outputs.summary, kBool);
+  optional(j, where, "final_mesh", outputs.final_mesh, kBool);
+}
+
+SceneDef readScene(const json& j, const std::string& base_dir) {
+  SceneDef scene;
+  scene.base_dir = base_dir;
+  Reader::requireObject(j, "");
+  Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs"});
+  optional(j, "", "name", scene.name, [](const json& v, const std::string& w) { return Reader::string(v, w); });
+  const json* tissue = Reader::find(j, "tissue");
+  if (!tissue) throw InputError("/tissue", "missing required field \"tissue\"");
+  readTissue(*tissue, "/tissue", base_dir, scene.tissue);
+  optional(j, "", "time_step", scene.time_step, numberIn("s"));
+  optional(j, "", "duration", scene.duration, numberIn("s"));
+  optional(j, "", "gravity", scene.gravity, vec3In("m/s^2"));
+  if (const json* loads = Reader::find(j, "loads")) {
+    if (!loads->is_array()) throw InputError("/loads", "expected an array of loads, got " + describe(*loads));
+    for (std::size_t i = 0; i < loads->size(); ++i) scene.loads.push_back(readLoad((*loads)[i], "/loads/" + std::to_string(i)));
+  }
+  if (const json* outputs = Reader::find(j, "outputs")) readOutputs(*outputs, "/outputs", scene.outputs);
+  return scene;
+}
+
+// ---------------------------------------------------------------------------
+// Parsing with a path tracker. nlohmann keeps the last of two equal keys
+// silently and reports a number overflow (1e999) without saying where; the
+// parser callback follows the path of the value being parsed so that both
+// errors name their JSON pointer.
+
+class PathTracker {
+ public:
+  static constexpr std::size_t kMaxDepth = 64;
+
+  bool operator()(int /*depth*/, json::parse_event_t event, json& parsed) {
+    switch (event) {
+      case json::parse_event_t::object_start:
+      case json::parse_event_t::array_start:
+        // The format nests 5 deep; a deeper document is not a scene, and
+        // tracking a million levels would only burn memory.
+        if (frames_.size() >= kMaxDepth)
+          throw InputError(pointer(), "JSON nested deeper than " + std::to_string(kMaxDepth) + " levels");
+        frames_.push_back({event == json::parse_event_t::array_start, 0, {}, {}});
+        break;
+      case json::parse_event_t::key: {
+        Frame& frame = frames_.back();
+        frame.key = parsed.get<std::string>();
+        if (!frame.keys.insert(frame.key).second)
+          throw InputError(pointer(), "duplicate field " + quotedText(frame.key) + " (JSON keeps only the last one)");
+        break;
+      }
+      case json::parse_event_t::object_end:
+      case json::parse_event_t::array_end:
+        frames_.pop_back();
+        advance();
+        break;
+      case json::parse_event_t::value: advance(); break;
+    }
+    return true;
+  }
+
+  // Pointer to the value being parsed (the key just read, or the next element).
+  std::string pointer() const {
+    std::string path;
+    for (const Frame& frame : frames_)
+      path += "/" + (frame.array ? std::to_string(frame.index) : escapePointerToken(frame.key));
+    return path;
+  }
+
+ private:
+  struct Frame {
+    bool array;
+    std::size_t index;
+    std::string key;
+    std::set<std::string> keys;
+  };
+  void advance() {
+    if (!frames_.empty() && frames_.back().array) ++frames_.back().index;
+  }
+  std::vector<Frame> frames_;
+};
+
+// nlohmann prefixes its messages with "[json.exception.parse_error.101] ".
+std::string withoutExceptionId(const std::string& what) {
+  if (!what.empty() && what.front() == '[') {
+    const auto close = what.find("] ");
+    if (close != std::string::npos) return what.substr(close + 2);
+  }
+  return what;
+}
+
+json parseJson(const std::string& text) {
+  PathTracker tracker;
+  try {
+    return json::parse(text, [&tracker](int depth, json::parse_event_t event, json& parsed) {
+      return tracker(depth, event, parsed);
+    });
+  } catch (const json::parse_error& error) {
+    throw InputError("", "malformed JSON at byte " + std::to_string(error.byte) + ": " +
+                             withoutExceptionId(error.what()));
+  } catch (const json::out_of_range& error) {
+    // 406: a number literal too large for a double (1e999).
+    throw InputError(tracker.pointer(), "number is not finite: " + withoutExceptionId(error.what()));
+  } catch (const json::exception& error) {
+    throw InputError(tracker.pointer(), "invalid JSON: " + withoutExceptionId(error.what()));
+  }
+}
+
+}  // namespace
+
+SceneDef parseScene(const std::string& json_text, const std::string& base_dir) {
+  const json document = parseJson(json_text);
+  SceneDef scene = readScene(document, base_dir);
+  checkScene(scene, FieldPath::jsonPointer());
+  // "normalised on load": consumers get a unit direction.
+  for (LoadDef& load : scene.loads) load.direction = load.direction.stableNormalized();
+  return scene;
+}
+
+SceneDef loadSceneFile(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw InputError(path, "is a directory, not a scene file");
+  std::ifstream file(path, std::ios::binary);
+  if (!file) throw InputError(path, "cannot open scene file");
+  std::ostringstream text;
+  text << file.rdbuf();
+  if (file.bad()) throw InputError(path, "error while reading scene file");
+  std::string base_dir = std::filesystem::path(path).parent_path().string();
+  if (base_dir.empty()) base_dir = ".";
+  try {
+    return parseScene(text.str(), base_dir);
+  } catch (const InputError& error) {
+    // Keep the JSON pointer in where(); say which file in the message.
+    throw InputError(error.where(), messageOf(error) + " (in " + path + ")");
+  }
+}
+
+void validate(const SceneDef& def) { checkScene(def, FieldPath::member("SceneDef")); }
+
+}  // namespace sutura
