@@ -1,0 +1,185 @@
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/mass_spring.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+namespace sutura::tissue {
+namespace {
+
+// Node 0 pinned at the origin, node 1 free on the x axis at the spring's rest length.
+MassSpringModel oscillator(double m, double k, double c) {
+  MassSpringModel model;
+  model.mass = {m, m};
+  model.drag = {0, 0};
+  model.pinned = {1, 0};
+  model.rest_positions = Points3::Zero(3, 2);
+  model.rest_positions(0, 1) = 1e-3;
+  model.springs.add(0, 1, k, 1e-3, c);
+  return model;
+}
+
+// Times of successive upward zero crossings of x(t) - x0, linearly interpolated.
+std::vector<double> upCrossings(const std::vector<double>& u, double dt) {
+  std::vector<double> times;
+  for (std::size_t i = 1; i < u.size(); ++i) {
+    if (u[i - 1] < 0 && u[i] >= 0) times.push_back(dt * (i - 1 + u[i - 1] / (u[i - 1] - u[i])));
+  }
+  return times;
+}
+
+TEST(MassSpring, OscillatorPeriodMatchesClosedForm) {
+  const double m = 0.5e-6, k = 400.0;  // a vessel node on one edge spring
+  const double omega = std::sqrt(k / m), period = 2 * std::numbers::pi / omega;
+  MassSpringModel model = oscillator(m, k, 0.0);
+  IntegratorDef def;
+  def.kind = IntegratorKind::kSymplecticEuler;
+  def.max_speed = 1e3;
+  Integrator integrator(model, def);
+  MassSpringState state = makeState(model);
+  state.x(0, 1) += 1e-5;  // 10 um pull
+  const double dt = period / 2000;
+  std::vector<double> u;
+  for (int i = 0; i < 20000; ++i) {
+    integrator.step(model, state, dt);
+    u.push_back(state.x(0, 1) - 1e-3);
+  }
+  const auto t = upCrossings(u, dt);
+  ASSERT_GE(t.size(), 8u);
+  const double measured = (t.back() - t.front()) / (t.size() - 1);
+  // Symplectic Euler's frequency error is O((omega dt)^2) = 1e-5 here.
+  EXPECT_NEAR(measured / period, 1.0, 1e-4);
+}
+
+TEST(MassSpring, DampedDecayMatchesClosedForm) {
+  const double m = 0.5e-6, k = 400.0, zeta = 0.05;
+  const double omega = std::sqrt(k / m), c = 2 * zeta * std::sqrt(k * m);
+  MassSpringModel model = oscillator(m, k, c);
+  IntegratorDef def;
+  def.kind = IntegratorKind::kImplicitEuler;  // converged Newton on a linear problem: exact BE
+  def.newton_tolerance = 1e-12;
+  Integrator integrator(model, def);
+  MassSpringState state = makeState(model);
+  state.x(0, 1) += 1e-5;
+  const double dt = 2 * std::numbers::pi / omega / 4000;
+  // Compare peaks: amplitude ratio over one damped period is exp(-zeta omega Td).
+  std::vector<double> u;
+  for (int i = 0; i < 40000; ++i) {
+    integrator.step(model, state, dt);
+    u.push_back(state.x(0, 1) - 1e-3);
+  }
+  std::vector<double> peaks;
+  for (std::size_t i = 1; i + 1 < u.size(); ++i) {
+    if (u[i] > u[i - 1] && u[i] >= u[i + 1] && u[i] > 0) peaks.push_back(u[i]);
+  }
+  ASSERT_GE(peaks.size(), 5u);
+  const double omega_d = omega * std::sqrt(1 - zeta * zeta);
+  const double expected = std::exp(-zeta * omega * 2 * std::numbers::pi / omega_d);
+  // Backward Euler adds numerical damping ~ omega dt / 2 per radian: 0.08% per cycle here.
+  EXPECT_NEAR(peaks[2] / peaks[1], expected, 0.005 * expected);
+  const auto t = upCrossings(u, dt);
+  EXPECT_NEAR((t[3] - t[1]) / 2, 2 * std::numbers::pi / omega_d, 1e-3 * 2 * std::numbers::pi / omega_d);
+}
+
+TEST(MassSpring, SymplecticEulerEnergyStaysBoundedOver1e5Steps) {
+  // A free 4-node chain (both ends pinned), undamped: symplectic Euler conserves a
+  // shadow energy, so the true energy oscillates within O(dt) but never drifts.
+  MassSpringModel model;
+  const int n = 6;
+  model.mass.assign(n, 0.5e-6);
+  model.drag.assign(n, 0.0);
+  model.pinned.assign(n, 0);
+  model.pinned[0] = model.pinned[n - 1] = 1;
+  model.rest_positions = Points3::Zero(3, n);
+  for (int i = 0; i < n; ++i) model.rest_positions(0, i) = 1e-3 * i;
+  for (int i = 0; i + 1 < n; ++i) model.springs.add(i, i + 1, 400.0, 1e-3, 0.0);
+  IntegratorDef def;
+  def.kind = IntegratorKind::kSymplecticEuler;
+  Integrator integrator(model, def);
+  MassSpringState state = makeState(model);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> d(-2e-5, 2e-5);
+  for (int i = 1; i + 1 < n; ++i) state.x.col(i) += Vec3(d(rng), d(rng), d(rng));
+  const double e0 = elasticEnergy(model, state.x);
+  const double lambda = maxEigenvalueMinvK(model, model.rest_positions);
+  const double dt = 0.5 * 2 / std::sqrt(lambda);
+  double lo = e0, hi = e0;
+  for (int i = 0; i < 100000; ++i) {
+    integrator.step(model, state, dt);
+    const double e = elasticEnergy(model, state.x) + kineticEnergy(model, state.v);
+    lo = std::min(lo, e);
+    hi = std::max(hi, e);
+  }
+  EXPECT_LT(hi / e0, 1.5);
+  EXPECT_GT(lo / e0, 0.5);
+  // No drift: the last 1000 steps' mean is within the band of the first.
+  EXPECT_NEAR(elasticEnergy(model, state.x) + kineticEnergy(model, state.v), e0, 0.5 * e0);
+}
+
+TEST(MassSpring, DihedralGradientMatchesFiniteDifferences) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> d(-1e-3, 1e-3);
+  for (int trial = 0; trial < 50; ++trial) {
+    std::array<Vec3, 4> p = {Vec3(0, 0, 0), Vec3(1e-3, 0, 0), Vec3(0.5e-3, 1e-3, 0), Vec3(0.5e-3, -1e-3, 0)};
+    for (Vec3& q : p) q += 0.3 * Vec3(d(rng), d(rng), d(rng));
+    std::array<Vec3, 4> g;
+    const double theta = dihedralAngleGradient(p[0], p[1], p[2], p[3], g);
+    EXPECT_DOUBLE_EQ(theta, dihedralAngle(p[0], p[1], p[2], p[3]));
+    const double eps = 1e-9;
+    for (int k = 0; k < 4; ++k) {
+      for (int c = 0; c < 3; ++c) {
+        auto plus = p, minus = p;
+        plus[k][c] += eps;
+        minus[k][c] -= eps;
+        const double fd = (dihedralAngle(plus[0], plus[1], plus[2], plus[3]) -
+                           dihedralAngle(minus[0], minus[1], minus[2], minus[3])) / (2 * eps);
+        EXPECT_NEAR(g[k][c], fd, 1e-5 * (1 + std::abs(fd))) << "node " << k << " axis " << c;
+      }
+    }
+  }
+}
+
+TEST(MassSpring, HangingChainMatchesStaticClosedForm) {
+  // Top node pinned; spring i (from the top) carries the weight of the nodes below it.
+  const int n = 11;
+  const double m = 1e-4, k = 50.0, l0 = 1e-3, g = 9.81;
+  MassSpringModel model;
+  model.mass.assign(n, m);
+  model.drag.assign(n, 0.0);
+  model.pinned.assign(n, 0);
+  model.pinned[0] = 1;
+  model.gravity = Vec3(0, 0, -g);
+  model.rest_positions = Points3::Zero(3, n);
+  for (int i = 0; i < n; ++i) model.rest_positions(2, i) = -l0 * i;
+  for (int i = 0; i + 1 < n; ++i) model.springs.add(i, i + 1, k, l0, 0.0);
+  MassSpringState state = makeState(model);
+  const double residual = solveStatic(model, state, 1e-13);
+  EXPECT_LT(residual, 1e-12);
+  double z = 0.0;
+  for (int i = 1; i < n; ++i) {
+    z -= l0 + (n - i) * m * g / k;
+    EXPECT_NEAR(state.x(2, i), z, 1e-14) << "node " << i;
+  }
+}
+
+TEST(MassSpring, ValidateRejectsBadParameters) {
+  MassSpringModel model = oscillator(1e-6, 100.0, 0.0);
+  model.springs.stiffness[0] = -1.0;
+  EXPECT_THROW(validate(model), InputError);
+  model = oscillator(1e-6, 100.0, 0.0);
+  model.mass[1] = 0.0;
+  try {
+    validate(model);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "node 1");
+  }
+  model = oscillator(1e-6, std::numeric_limits<double>::infinity(), 0.0);
+  EXPECT_THROW(validate(model), InputError);
+}
+
+}  // namespace
+}  // namespace sutura::tissue

@@ -1,0 +1,101 @@
+// The mass-spring model of the paper's eq. (1):
+//   m_i x_i'' + d_i x_i' + sum_j k_ij dl_ij = F_i
+// plus dihedral bending springs and stiffness-proportional spring damping.
+// Model (constant parameters) is apart from state (positions, velocities,
+// loads), as in MuJoCo's mjModel / mjData.
+#pragma once
+
+#include <sutura/core/types.hpp>
+
+#include <Eigen/SparseCore>
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace sutura::tissue {
+
+// Axial springs between node pairs, structure-of-arrays.
+struct SpringSet {
+  std::vector<int> i, j;
+  std::vector<double> stiffness;    // N/m
+  std::vector<double> rest_length;  // m
+  std::vector<double> damping;      // N s/m, on the relative velocity along the spring
+
+  int size() const { return static_cast<int>(i.size()); }
+  void add(int a, int b, double k, double rest, double c) {
+    i.push_back(a);
+    j.push_back(b);
+    stiffness.push_back(k);
+    rest_length.push_back(rest);
+    damping.push_back(c);
+  }
+};
+
+// Dihedral bending springs, E = 1/2 k (theta - theta0)^2 over a hinge edge.
+// nodes = {e0, e1, o0, o1}: the hinge runs e0 -> e1 as it appears in the first
+// triangle (e0, e1, o0); the second triangle is (e1, e0, o1). theta is the
+// signed angle between the two outward normals.
+struct BendingSet {
+  std::vector<std::array<int, 4>> nodes;
+  std::vector<double> stiffness;   // N m / rad^2 (energy per squared radian)
+  std::vector<double> rest_angle;  // rad
+  std::vector<double> damping;     // N m s / rad^2
+
+  int size() const { return static_cast<int>(nodes.size()); }
+};
+
+struct MassSpringModel {
+  std::vector<double> mass;         // kg per node
+  std::vector<double> drag;         // N s/m per node (d_i of eq. 1)
+  std::vector<std::uint8_t> pinned; // 1: node held at its rest position
+  SpringSet springs;
+  BendingSet bending;
+  Vec3 gravity = Vec3::Zero();      // m/s^2
+  Points3 rest_positions;           // m
+
+  int nodeCount() const { return static_cast<int>(mass.size()); }
+  double totalMass() const;
+};
+
+// Throws InputError naming the element on negative or non-finite parameters,
+// zero mass on a free node, out-of-range indices or mismatched array sizes.
+void validate(const MassSpringModel& model);
+
+struct MassSpringState {
+  Points3 x;      // m
+  Points3 v;      // m/s
+  Points3 f_ext;  // N, external loads, set by the caller before each step
+  double time = 0.0;
+};
+
+MassSpringState makeState(const MassSpringModel& model);
+
+// Dihedral angle and its gradient with respect to the four hinge nodes.
+double dihedralAngle(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1);
+double dihedralAngleGradient(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1,
+                             std::array<Vec3, 4>& grad);
+
+// Total force on every node: springs, bending, damping, drag, gravity and f_ext.
+// Pinned nodes receive their force too (it is the clamp's reaction).
+void computeForces(const MassSpringModel& model, const Points3& x, const Points3& v, const Points3& f_ext,
+                   Points3& f);
+
+double elasticEnergy(const MassSpringModel& model, const Points3& x);
+double kineticEnergy(const MassSpringModel& model, const Points3& v);
+
+// -df/dx (tangent stiffness) and -df/dv (damping) as 3n x 3n triplets, scaled
+// by the given factors and appended to `out`. The stiffness drops the negative
+// geometric term of compressed springs and the curvature term of bending
+// (Gauss-Newton), so it stays positive semi-definite; residuals stay exact.
+void appendStiffness(const MassSpringModel& model, const Points3& x, double scale,
+                     std::vector<Eigen::Triplet<double>>& out);
+void appendDamping(const MassSpringModel& model, const Points3& x, double scale,
+                   std::vector<Eigen::Triplet<double>>& out);
+
+// Largest eigenvalue of M^-1 K over the free nodes at configuration x, by power
+// iteration (deterministic start vector). The explicit (symplectic Euler) step
+// is stable for dt < 2 / sqrt(lambda_max) without damping.
+double maxEigenvalueMinvK(const MassSpringModel& model, const Points3& x, int iterations = 500);
+
+}  // namespace sutura::tissue

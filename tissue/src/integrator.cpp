@@ -1,0 +1,252 @@
+#include <sutura/tissue/integrator.hpp>
+
+#include <Eigen/SparseCholesky>
+
+#include <cmath>
+#include <optional>
+
+namespace sutura::tissue {
+
+namespace {
+
+using SparseMatrix = Eigen::SparseMatrix<double>;
+using Triplets = std::vector<Eigen::Triplet<double>>;
+
+Eigen::Map<Eigen::VectorXd> flat(Points3& p) { return Eigen::Map<Eigen::VectorXd>(p.data(), p.size()); }
+
+// Force scale against which residuals are measured: the loads the body carries.
+double loadScale(const MassSpringModel& model, const Points3& f_ext) {
+  double scale = f_ext.norm();
+  double weight = 0.0;
+  for (int i = 0; i < model.nodeCount(); ++i) weight += model.mass[i] * model.mass[i];
+  scale += std::sqrt(weight) * model.gravity.norm();
+  return std::max(scale, 1e-12);  // unloaded free vibration: an absolute floor of 1e-12 N
+}
+
+// Pinned rows and columns become identity so pinned velocities stay zero.
+SparseMatrix assemble(const MassSpringModel& model, const Points3& x, double h, bool with_stiffness,
+                      Triplets& scratch) {
+  const int n = model.nodeCount();
+  scratch.clear();
+  for (int i = 0; i < n; ++i) {
+    for (int r = 0; r < 3; ++r) scratch.emplace_back(3 * i + r, 3 * i + r, model.pinned[i] ? 1.0 : model.mass[i]);
+  }
+  const std::size_t first = scratch.size();
+  appendDamping(model, x, h, scratch);
+  if (with_stiffness) appendStiffness(model, x, h * h, scratch);
+  std::size_t kept = first;
+  for (std::size_t k = first; k < scratch.size(); ++k) {
+    const auto& t = scratch[k];
+    if (model.pinned[t.row() / 3] || model.pinned[t.col() / 3]) continue;
+    scratch[kept++] = t;
+  }
+  scratch.resize(kept);
+  SparseMatrix A(3 * n, 3 * n);
+  A.setFromTriplets(scratch.begin(), scratch.end());
+  return A;
+}
+
+void zeroPinned(const MassSpringModel& model, Eigen::Ref<Eigen::VectorXd> r) {
+  for (int i = 0; i < model.nodeCount(); ++i) {
+    if (model.pinned[i]) r.segment<3>(3 * i).setZero();
+  }
+}
+
+bool finiteAndSlow(const MassSpringState& s, double max_speed, std::string& failure) {
+  if (!s.x.allFinite() || !s.v.allFinite()) {
+    failure = "non-finite position or velocity";
+    return false;
+  }
+  const double speed = s.v.colwise().norm().maxCoeff();
+  if (speed > max_speed) {
+    failure = "node speed " + std::to_string(speed) + " m/s exceeds max_speed " + std::to_string(max_speed) + " m/s";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+struct Integrator::Impl {
+  Triplets triplets;
+  Points3 force;
+  Points3 x_trial, v_trial;
+  Eigen::SimplicialLDLT<SparseMatrix> ldlt;
+  bool pattern_analyzed = false;
+  // Fast implicit: the matrix M + h C0 + h^2 K0 at the rest configuration, factored once per h.
+  std::optional<double> prefactored_h;
+  Eigen::SimplicialLDLT<SparseMatrix> prefactored;
+};
+
+Integrator::Integrator(const MassSpringModel& model, const IntegratorDef& def) : def_(def), impl_(new Impl) {
+  validate(def, "integrator");
+  validate(model);
+}
+Integrator::~Integrator() = default;
+Integrator::Integrator(Integrator&&) noexcept = default;
+Integrator& Integrator::operator=(Integrator&&) noexcept = default;
+
+StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state, double dt) {
+  StepReport report;
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
+  const MassSpringState saved = state;
+  const int n = model.nodeCount();
+  const double h = dt / def_.substeps;
+  Impl& s = *impl_;
+  const double scale = loadScale(model, state.f_ext);
+
+  for (int sub = 0; sub < def_.substeps; ++sub) {
+    if (def_.kind == IntegratorKind::kSymplecticEuler) {
+      computeForces(model, state.x, state.v, state.f_ext, s.force);
+      for (int i = 0; i < n; ++i) {
+        if (model.pinned[i]) continue;
+        state.v.col(i) += (h / model.mass[i]) * s.force.col(i);
+        state.x.col(i) += h * state.v.col(i);
+      }
+      report.iterations += 1;
+    } else {
+      // Backward Euler in the velocity increment dv:
+      //   r(dv) = M dv - h f(x + h (v + dv), v + dv) = 0,
+      // Jacobian M + h C + h^2 K. Implicit Euler re-linearises at every
+      // iterate (Newton); the fast variant keeps the rest-state matrix (chord).
+      const bool newton = def_.kind == IntegratorKind::kImplicitEuler;
+      if (!newton && s.prefactored_h != h) {
+        s.prefactored.compute(assemble(model, model.rest_positions, h, true, s.triplets));
+        if (s.prefactored.info() != Eigen::Success) throw InputError("integrator", "rest matrix factorisation failed");
+        s.prefactored_h = h;
+      }
+      Eigen::VectorXd dv = Eigen::VectorXd::Zero(3 * n);
+      Eigen::VectorXd r(3 * n);
+      auto residual = [&](const Eigen::VectorXd& dv_try) {
+        s.v_trial = state.v + Eigen::Map<const Points3>(dv_try.data(), 3, n);
+        s.x_trial = state.x + h * s.v_trial;
+        computeForces(model, s.x_trial, s.v_trial, state.f_ext, s.force);
+        for (int i = 0; i < n; ++i) r.segment<3>(3 * i) = model.mass[i] * dv_try.segment<3>(3 * i) - h * s.force.col(i);
+        zeroPinned(model, r);
+        return r.norm() / h;  // in newtons
+      };
+      double res = residual(dv);
+      const int max_iterations = newton ? def_.max_newton_iterations : def_.chord_iterations;
+      int it = 0;
+      for (; it < max_iterations && (!newton || res > def_.newton_tolerance * scale); ++it) {
+        Eigen::VectorXd delta;
+        if (newton) {
+          const SparseMatrix A = assemble(model, s.x_trial, h, true, s.triplets);
+          if (!s.pattern_analyzed) {
+            s.ldlt.analyzePattern(A);
+            s.pattern_analyzed = true;
+          }
+          s.ldlt.factorize(A);
+          if (s.ldlt.info() != Eigen::Success) {
+            report.converged = false;
+            report.failure = "tangent matrix factorisation failed";
+            break;
+          }
+          delta = -s.ldlt.solve(r);
+        } else {
+          delta = -s.prefactored.solve(r);
+        }
+        // Backtracking keeps Newton from overshooting on strongly nonlinear steps.
+        double alpha = 1.0;
+        double trial = residual(dv + delta);
+        while (newton && trial > res && alpha > 1.0 / 64) {
+          alpha *= 0.5;
+          trial = residual(dv + alpha * delta);
+        }
+        dv += alpha * delta;
+        res = trial;
+      }
+      if (newton && res > def_.newton_tolerance * scale) {
+        report.converged = false;
+        if (report.failure.empty()) report.failure = "Newton stopped at its iteration limit";
+      }
+      report.iterations += it;
+      report.residual = res;
+      report.residual_relative = res / scale;
+      state.v += Eigen::Map<const Points3>(dv.data(), 3, n);
+      for (int i = 0; i < n; ++i) {
+        if (model.pinned[i]) state.v.col(i).setZero();
+      }
+      state.x += h * state.v;
+    }
+    if (!finiteAndSlow(state, def_.max_speed, report.failure)) {
+      // Roll back so callers never see NaN; the caller turns this into an event.
+      state = saved;
+      report.stable = false;
+      return report;
+    }
+  }
+  state.time = saved.time + dt;
+  return report;
+}
+
+double solveStatic(const MassSpringModel& model, MassSpringState& state, double tolerance, int max_iterations) {
+  const int n = model.nodeCount();
+  const Points3 zero_v = Points3::Zero(3, n);
+  Points3 f(3, n);
+  Triplets triplets;
+  Eigen::SimplicialLDLT<SparseMatrix> ldlt;
+  const double scale = loadScale(model, state.f_ext);
+  auto residual = [&](const Points3& x, Eigen::VectorXd& r) {
+    computeForces(model, x, zero_v, state.f_ext, f);
+    r = flat(f);
+    zeroPinned(model, r);
+    return r.norm();
+  };
+  Eigen::VectorXd r;
+  double res = residual(state.x, r);
+  bool analyzed = false;
+  int stalled = 0;
+  for (int it = 0; it < max_iterations && res > tolerance * scale; ++it) {
+    triplets.clear();
+    appendStiffness(model, state.x, 1.0, triplets);
+    std::size_t kept = 0;
+    for (const auto& t : triplets) {
+      if (!model.pinned[t.row() / 3] && !model.pinned[t.col() / 3]) triplets[kept++] = t;
+    }
+    triplets.resize(kept);
+    for (int i = 0; i < n; ++i) {
+      if (model.pinned[i]) {
+        for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * i + c, 3 * i + c, 1.0);
+      }
+    }
+    // A relative shift of 1e-12 makes directions with zero stiffness (a straight
+    // chain's lateral motion at rest length) solvable; the exact residual still
+    // decides convergence, so the solution is unchanged.
+    double max_diagonal = 0.0;
+    for (const auto& t : triplets) {
+      if (t.row() == t.col()) max_diagonal = std::max(max_diagonal, t.value());
+    }
+    for (int k = 0; k < 3 * n; ++k) triplets.emplace_back(k, k, 1e-12 * max_diagonal);
+    SparseMatrix K(3 * n, 3 * n);
+    K.setFromTriplets(triplets.begin(), triplets.end());
+    if (!analyzed) {
+      ldlt.analyzePattern(K);
+      analyzed = true;
+    }
+    ldlt.factorize(K);
+    if (ldlt.info() != Eigen::Success) break;
+    const Eigen::VectorXd dx = ldlt.solve(r);  // K dx = f  (K = -df/dx)
+    const double res_before = res;
+    double alpha = 1.0;
+    Points3 x_try = state.x + alpha * Eigen::Map<const Points3>(dx.data(), 3, n);
+    Eigen::VectorXd r_try;
+    double res_try = residual(x_try, r_try);
+    while (res_try > res && alpha > 1.0 / 1024) {
+      alpha *= 0.5;
+      x_try = state.x + alpha * Eigen::Map<const Points3>(dx.data(), 3, n);
+      res_try = residual(x_try, r_try);
+    }
+    state.x = x_try;
+    r = r_try;
+    res = res_try;
+    // Stop at the round-off floor (about n ulp(x) k, 1e-15 N per node on this
+    // mesh) instead of spending the iteration budget on line-search noise.
+    stalled = res_try > 0.9 * res_before ? stalled + 1 : 0;
+    if (stalled >= 2) break;
+  }
+  state.v.setZero();
+  return res / scale;
+}
+
+}  // namespace sutura::tissue

@@ -1,0 +1,228 @@
+#include <sutura/tissue/mass_spring.hpp>
+
+#include <Eigen/SparseCore>
+
+#include <cmath>
+#include <string>
+
+namespace sutura::tissue {
+
+double MassSpringModel::totalMass() const {
+  double m = 0.0;
+  for (double mi : mass) m += mi;
+  return m;
+}
+
+void validate(const MassSpringModel& model) {
+  const int n = model.nodeCount();
+  if (static_cast<int>(model.drag.size()) != n || static_cast<int>(model.pinned.size()) != n ||
+      model.rest_positions.cols() != n) {
+    throw InputError("MassSpringModel", "mass, drag, pinned and rest_positions must have one entry per node");
+  }
+  for (int i = 0; i < n; ++i) {
+    const std::string where = "node " + std::to_string(i);
+    if (!std::isfinite(model.mass[i]) || model.mass[i] < 0) throw InputError(where, "mass must be finite and >= 0");
+    if (model.mass[i] == 0 && !model.pinned[i]) throw InputError(where, "a free node needs a positive mass");
+    if (!std::isfinite(model.drag[i]) || model.drag[i] < 0) throw InputError(where, "drag must be finite and >= 0");
+    if (!model.rest_positions.col(i).allFinite()) throw InputError(where, "non-finite rest position");
+  }
+  const SpringSet& s = model.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    const std::string where = "spring " + std::to_string(e);
+    if (s.i[e] < 0 || s.i[e] >= n || s.j[e] < 0 || s.j[e] >= n || s.i[e] == s.j[e]) {
+      throw InputError(where, "node indices out of range or equal");
+    }
+    if (!std::isfinite(s.stiffness[e]) || s.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
+    if (!std::isfinite(s.rest_length[e]) || s.rest_length[e] < 0) throw InputError(where, "rest length must be finite and >= 0");
+    if (!std::isfinite(s.damping[e]) || s.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
+  }
+  const BendingSet& b = model.bending;
+  for (int e = 0; e < b.size(); ++e) {
+    const std::string where = "bending spring " + std::to_string(e);
+    for (int k : b.nodes[e]) {
+      if (k < 0 || k >= n) throw InputError(where, "node index out of range");
+    }
+    if (!std::isfinite(b.stiffness[e]) || b.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
+    if (!std::isfinite(b.damping[e]) || b.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
+    if (!std::isfinite(b.rest_angle[e])) throw InputError(where, "non-finite rest angle");
+  }
+  if (!model.gravity.allFinite()) throw InputError("gravity", "non-finite");
+}
+
+MassSpringState makeState(const MassSpringModel& model) {
+  MassSpringState s;
+  s.x = model.rest_positions;
+  s.v = Points3::Zero(3, model.nodeCount());
+  s.f_ext = Points3::Zero(3, model.nodeCount());
+  return s;
+}
+
+double dihedralAngle(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1) {
+  const Vec3 e = e1 - e0;
+  const Vec3 n0 = e.cross(o0 - e0);     // triangle (e0, e1, o0)
+  const Vec3 n1 = (e0 - e1).cross(o1 - e1);  // triangle (e1, e0, o1)
+  return std::atan2(n0.cross(n1).dot(e.normalized()), n0.dot(n1));
+}
+
+double dihedralAngleGradient(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1,
+                             std::array<Vec3, 4>& grad) {
+  const Vec3 e = e1 - e0;
+  const double len = e.norm();
+  const Vec3 n0 = e.cross(o0 - e0);
+  const Vec3 n1 = (e0 - e1).cross(o1 - e1);
+  const double n0sq = n0.squaredNorm(), n1sq = n1.squaredNorm();
+  const Vec3 a0 = n0 / n0sq, a1 = n1 / n1sq;
+  // Moving an opposite node along its face normal folds the hinge: d theta / d o = -|e| n / |n|^2.
+  grad[2] = -len * a0;
+  grad[3] = -len * a1;
+  // The hinge nodes share the rest by lever arms along the edge (translation invariance).
+  const Vec3 ehat = e / len;
+  grad[0] = -((o0 - e1).dot(ehat) * a0 + (o1 - e1).dot(ehat) * a1);
+  grad[1] = (o0 - e0).dot(ehat) * a0 + (o1 - e0).dot(ehat) * a1;
+  return std::atan2(n0.cross(n1).dot(ehat), n0.dot(n1));
+}
+
+void computeForces(const MassSpringModel& model, const Points3& x, const Points3& v, const Points3& f_ext,
+                   Points3& f) {
+  const int n = model.nodeCount();
+  f.resize(3, n);
+  for (int i = 0; i < n; ++i) f.col(i) = f_ext.col(i) + model.mass[i] * model.gravity - model.drag[i] * v.col(i);
+  const SpringSet& s = model.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    const int a = s.i[e], b = s.j[e];
+    const Vec3 d = x.col(a) - x.col(b);
+    const double len = d.norm();
+    if (len <= 0.0) continue;  // coincident nodes: no defined direction, no force
+    const Vec3 u = d / len;
+    const double magnitude = s.stiffness[e] * (len - s.rest_length[e]) + s.damping[e] * u.dot(v.col(a) - v.col(b));
+    f.col(a) -= magnitude * u;
+    f.col(b) += magnitude * u;
+  }
+  const BendingSet& bs = model.bending;
+  std::array<Vec3, 4> g;
+  for (int e = 0; e < bs.size(); ++e) {
+    const auto& nd = bs.nodes[e];
+    const double theta = dihedralAngleGradient(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3]), g);
+    double rate = 0.0;
+    for (int k = 0; k < 4; ++k) rate += g[k].dot(v.col(nd[k]));
+    const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
+    for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
+  }
+}
+
+double elasticEnergy(const MassSpringModel& model, const Points3& x) {
+  double energy = 0.0;
+  const SpringSet& s = model.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    const double stretch = (x.col(s.i[e]) - x.col(s.j[e])).norm() - s.rest_length[e];
+    energy += 0.5 * s.stiffness[e] * stretch * stretch;
+  }
+  const BendingSet& bs = model.bending;
+  for (int e = 0; e < bs.size(); ++e) {
+    const auto& nd = bs.nodes[e];
+    const double d = dihedralAngle(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3])) - bs.rest_angle[e];
+    energy += 0.5 * bs.stiffness[e] * d * d;
+  }
+  return energy;
+}
+
+double kineticEnergy(const MassSpringModel& model, const Points3& v) {
+  double energy = 0.0;
+  for (int i = 0; i < model.nodeCount(); ++i) energy += 0.5 * model.mass[i] * v.col(i).squaredNorm();
+  return energy;
+}
+
+namespace {
+
+void appendBlock(std::vector<Eigen::Triplet<double>>& out, int a, int b, const Mat3& block) {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) out.emplace_back(3 * a + r, 3 * b + c, block(r, c));
+  }
+}
+
+// Adds +B to (a,a), (b,b) and -B to (a,b), (b,a): a two-node spring's Jacobian.
+void appendPair(std::vector<Eigen::Triplet<double>>& out, int a, int b, const Mat3& block) {
+  appendBlock(out, a, a, block);
+  appendBlock(out, b, b, block);
+  appendBlock(out, a, b, -block);
+  appendBlock(out, b, a, -block);
+}
+
+template <class Coefficient>
+void appendBendingOuter(const MassSpringModel& model, const Points3& x, double scale, Coefficient coefficient,
+                        std::vector<Eigen::Triplet<double>>& out) {
+  const BendingSet& bs = model.bending;
+  std::array<Vec3, 4> g;
+  for (int e = 0; e < bs.size(); ++e) {
+    const double c = scale * coefficient(e);
+    if (c == 0.0) continue;
+    const auto& nd = bs.nodes[e];
+    dihedralAngleGradient(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3]), g);
+    for (int p = 0; p < 4; ++p) {
+      for (int q = 0; q < 4; ++q) appendBlock(out, nd[p], nd[q], c * g[p] * g[q].transpose());
+    }
+  }
+}
+
+}  // namespace
+
+void appendStiffness(const MassSpringModel& model, const Points3& x, double scale,
+                     std::vector<Eigen::Triplet<double>>& out) {
+  const SpringSet& s = model.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    const Vec3 d = x.col(s.i[e]) - x.col(s.j[e]);
+    const double len = d.norm();
+    if (len <= 0.0) continue;
+    const Vec3 u = d / len;
+    const Mat3 uu = u * u.transpose();
+    // Geometric term k (1 - l0/l)(I - uu): kept only in tension, where it is positive.
+    const double geometric = std::max(0.0, 1.0 - s.rest_length[e] / len);
+    appendPair(out, s.i[e], s.j[e], scale * s.stiffness[e] * (uu + geometric * (Mat3::Identity() - uu)));
+  }
+  appendBendingOuter(model, x, scale, [&](int e) { return model.bending.stiffness[e]; }, out);
+}
+
+void appendDamping(const MassSpringModel& model, const Points3& x, double scale,
+                   std::vector<Eigen::Triplet<double>>& out) {
+  for (int i = 0; i < model.nodeCount(); ++i) {
+    if (model.drag[i] > 0) appendBlock(out, i, i, scale * model.drag[i] * Mat3::Identity());
+  }
+  const SpringSet& s = model.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    if (s.damping[e] == 0.0) continue;
+    const Vec3 d = x.col(s.i[e]) - x.col(s.j[e]);
+    const double len = d.norm();
+    if (len <= 0.0) continue;
+    const Vec3 u = d / len;
+    appendPair(out, s.i[e], s.j[e], scale * s.damping[e] * u * u.transpose());
+  }
+  appendBendingOuter(model, x, scale, [&](int e) { return model.bending.damping[e]; }, out);
+}
+
+double maxEigenvalueMinvK(const MassSpringModel& model, const Points3& x, int iterations) {
+  const int n = model.nodeCount();
+  std::vector<Eigen::Triplet<double>> triplets;
+  appendStiffness(model, x, 1.0, triplets);
+  Eigen::SparseMatrix<double> K(3 * n, 3 * n);
+  K.setFromTriplets(triplets.begin(), triplets.end());
+  // Symmetric form M^-1/2 K M^-1/2 over free nodes: same eigenvalues, and the
+  // Rayleigh quotient converges monotonically.
+  Eigen::VectorXd inv_sqrt_m = Eigen::VectorXd::Zero(3 * n);
+  for (int i = 0; i < n; ++i) {
+    if (!model.pinned[i] && model.mass[i] > 0) inv_sqrt_m.segment<3>(3 * i).setConstant(1.0 / std::sqrt(model.mass[i]));
+  }
+  Eigen::VectorXd y(3 * n);
+  for (int k = 0; k < 3 * n; ++k) y[k] = ((k * 7919) % 997) / 997.0 - 0.5 + ((k % 2) ? 0.3 : -0.3);
+  y = y.cwiseProduct(inv_sqrt_m.cwiseSign());
+  double lambda = 0.0;
+  for (int it = 0; it < iterations; ++it) {
+    y.normalize();
+    const Eigen::VectorXd z = inv_sqrt_m.cwiseProduct(K * inv_sqrt_m.cwiseProduct(y));
+    lambda = y.dot(z);
+    y = z;
+    if (y.norm() == 0.0) break;
+  }
+  return lambda;
+}
+
+}  // namespace sutura::tissue
