@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <sstream>
 #include <string>
 
 namespace sutura {
@@ -419,6 +420,38 @@ TEST_F(SceneFileTest, ErrorsKeepThePointerAndNameTheFile) {
   const InputError error = expectInputError([&] { loadSceneFile(path); });
   EXPECT_EQ(error.where(), "/tissue/material/density");
   EXPECT_TRUE(contains(error.what(), path)) << error.what();
+}
+
+// The shipped default scene is the one the CLI, benchmarks and examples run.
+TEST(SceneAssetTest, DefaultVesselSceneLoads) {
+  const std::filesystem::path path = std::filesystem::path(SUTURA_SOURCE_DIR) / "assets/scenes/vessel.json";
+  const SceneDef scene = loadSceneFile(path.string());
+  EXPECT_EQ(scene.base_dir, path.parent_path().string());
+  if (!scene.tissue.mesh_asset.empty()) {
+    EXPECT_TRUE(std::filesystem::is_regular_file(scene.tissue.mesh_asset)) << scene.tissue.mesh_asset;
+  }
+}
+
+// The documented full example stays a valid scene.
+TEST(SceneAssetTest, DocumentedExampleParses) {
+  std::ifstream file(std::filesystem::path(SUTURA_SOURCE_DIR) / "docs/scene-format.md");
+  ASSERT_TRUE(file) << "docs/scene-format.md";
+  std::stringstream text;
+  text << file.rdbuf();
+  const std::string doc = text.str();
+  const std::string fence = "## Full example";
+  const auto section = doc.find(fence);
+  ASSERT_NE(section, std::string::npos);
+  const auto open = doc.find("```json\n", section);
+  ASSERT_NE(open, std::string::npos);
+  const auto begin = open + 8;
+  const auto close = doc.find("```", begin);
+  ASSERT_NE(close, std::string::npos);
+  const SceneDef scene = parseScene(doc.substr(begin, close - begin), "/scenes");
+  EXPECT_EQ(scene.name, "full");
+  EXPECT_EQ(scene.tissue.mesh_asset, "/scenes/meshes/vessel.obj");
+  EXPECT_EQ(scene.loads.size(), 2u);
+  EXPECT_EQ(scene.tissue.pins.size(), 3u);
 }
 
 // --- Defs built in code ----------------------------------------------------
