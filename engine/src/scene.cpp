@@ -315,13 +315,12 @@ struct EnumName {
 
 class Reader {
  public:
-  // An object whose keys must all be in `allowed`. `kind_allowed`, when given,
-  // is the subset that applies to the object's kind (say, a "box" pin), named
-  // by `kind_label` in the message.
   static void requireObject(const json& value, const std::string& where) {
     if (!value.is_object()) throw InputError(where, "expected an object, got " + describe(value));
   }
 
+  // Every key of `object` must be in `allowed`: a typo is an error, never a
+  // silently kept default.
   static void checkKeys(const json& object, const std::string& where,
                         std::initializer_list<const char*> allowed) {
     for (const auto& [key, value] : object.items()) {
@@ -347,7 +346,8 @@ class Reader {
     }
   }
 
-  // Keys valid for the object in general but not for its kind.
+  // Keys valid for the object in general but not for its kind (say, "vertices"
+  // on an "ends" pin): they would do nothing, so they are errors too.
   static void checkKindKeys(const json& object, const std::string& where,
                             std::initializer_list<const char*> kind_allowed, const std::string& kind_label) {
     for (const auto& [key, value] : object.items()) {
