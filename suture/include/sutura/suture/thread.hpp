@@ -1,0 +1,114 @@
+// The suture thread: a chain of rigid links (paper section V.A) with constraint nodes
+// at the needle's tail and at every puncture, follow-the-leader placement, tension by
+// force balance (Algorithm 1), frictional sliding through punctures and a tail knot.
+//
+// Model (constant) and state (changing) are separate: step(model, state, input, events).
+// Conventions: SI units, world frame W. Arc length s runs along the thread from the
+// needle end (node 0, s = 0) to the knot end (node N, s = L). Node i sits at s = i * l.
+// A puncture is a hole in the tissue at point p_W through which the thread passes at
+// arc length s; the rigid link containing s (link j = floor(s / l), nodes j and j + 1)
+// passes straight through the hole, so link lengths stay exact while s moves
+// continuously. Punctures are kept in order of increasing s: the newest (nearest the
+// needle) first, the knot-side one last.
+#pragma once
+
+#include <sutura/core/types.hpp>
+#include <sutura/suture/suture_def.hpp>
+#include <sutura/suture/tension.hpp>
+
+#include <vector>
+
+namespace sutura::suture {
+
+struct SutureModel {
+  int link_count = 0;
+  double link_length = 0.0;    // m
+  double total_length = 0.0;   // m
+  double thread_radius = 0.0;  // m
+  double knot_size = 0.0;      // m
+  // Arc length at which a hole meets the knot: the thread ends at L and half the knot's
+  // diameter of thread is inside it, so the hole's s can never exceed this.
+  double knot_seat_arc = 0.0;         // m
+  double sliding_threshold = 0.0;     // N
+  double tension_rate = 0.0;          // N/s
+  double tail_relax_time = 0.0;       // s
+  Vec3 gravity = Vec3::Zero();        // m/s^2
+  // Thread between two punctures never gets shorter than this (3 links), so every span
+  // has at least two links and can hang; addPuncture rejects holes closer than this.
+  double min_puncture_spacing = 0.0;  // m
+  int nodeCount() const { return link_count + 1; }
+};
+
+// @throws InputError (via validate) naming the bad SutureDef member.
+SutureModel makeModel(const SutureDef& def);
+
+struct Puncture {
+  int id = -1;
+  double s = 0.0;               // m, arc length at which the thread crosses the hole
+  Vec3 point_W = Vec3::Zero();  // m, the hole (from the tissue attachment, each step)
+  bool at_friction_limit = false;  // last solve: the grip reached the sliding threshold
+  bool sliding = false;            // the thread moved through this hole in the last step
+  Vec3 catenary_W = Vec3::Zero();  // warm start of the span on this hole's needle side
+};
+
+struct SutureState {
+  Points3 x_W;                      // 3 x (N + 1) node positions, m
+  std::vector<Puncture> punctures;  // ascending s
+  double pull = 0.0;                // N, the user's pull on the needle span
+  bool knot_seated = false;
+  double time = 0.0;                // s
+  // How far (m) the needle point given this step lies beyond the thread's reach; the
+  // thread holds the needle node back by this much and the pull grows meanwhile.
+  double needle_overreach = 0.0;
+  // Worst miss (m) of a hole by the thread this step. Non-zero only when the holes given
+  // are farther apart than the thread between them (the engine's distance bound should
+  // prevent it); counted in warning_count, never hidden.
+  double max_constraint_error = 0.0;
+  int warning_count = 0;  // constraint misses and non-converged span shapes, cumulative
+  int next_puncture_id = 0;
+  TensionSolution tension;  // last step's Algorithm 1 result (spans and nodes as in tension.hpp)
+  // Scratch, kept here only to avoid per-step allocation; not part of the physics.
+  TensionProblem problem;
+  TensionWorkspace workspace;
+  std::vector<int> hole_link;       // per puncture: j
+  std::vector<double> hole_frac;    // per puncture: (s - j l) / l
+  std::vector<Vec3> hole_tangent_W; // per puncture: unit direction of link j (toward the tail)
+};
+
+// A straight thread starting at the needle point and running along `direction_W`.
+SutureState makeState(const SutureModel& model, const Vec3& p_needle_W, const Vec3& direction_W);
+
+// Registers a hole the thread now passes through at arc length s (normally just after
+// the needle's tail went through, so s is small). Returns its id (stable).
+// @throws InputError if s is outside [0, knot_seat_arc), within min_puncture_spacing of
+//         another puncture, or the point is not finite.
+int addPuncture(const SutureModel& model, SutureState& state, const Vec3& point_W, double s);
+
+struct SutureInput {
+  double dt = 1e-3;                    // s
+  Vec3 needle_point_W = Vec3::Zero();  // m, where the needle's tail (thread end) is asked to be
+  // One per state.punctures entry, same order; empty leaves the holes where they are.
+  std::vector<Vec3> puncture_points_W;
+  // Optional known forces on the thread at each hole (N), e.g. from the engine; empty = 0.
+  std::vector<Vec3> puncture_forces_W;
+  Vec3 needle_force_W = Vec3::Zero();  // N, optional known force on the thread at the needle
+};
+
+// One step, as named stages: holes <- input; sliding (on the last step's friction
+// state); pull; placement (FTL, straight taut spans, hanging slack spans); tension
+// (Algorithm 1); events. Appends kSliding, kConstraintHandover, kKnotSeated and, if the
+// state ever became non-finite (it is then rolled back), kInstability.
+// @throws InputError for a non-positive dt, non-finite points, or wrong array sizes.
+void step(const SutureModel& model, SutureState& state, const SutureInput& input, std::vector<Event>& events);
+
+// Force feedback (N) on the needle from the thread: the first span's tension along its
+// direction, toward the first puncture. The caller adds the needle's own contact force.
+Vec3 feedbackForce(const SutureState& state);
+
+struct RenderData {
+  Points3 polyline_W;                // the nodes, m
+  std::vector<double> link_tension;  // per link, N
+};
+void renderData(const SutureModel& model, const SutureState& state, RenderData& out);
+
+}  // namespace sutura::suture
