@@ -1,5 +1,7 @@
 #include <sutura/tissue/integrator.hpp>
 
+#include <sutura/tissue/detail/system_matrix.hpp>
+
 #include <Eigen/SparseCholesky>
 
 #include <cmath>
@@ -10,7 +12,6 @@ namespace sutura::tissue {
 namespace {
 
 using SparseMatrix = Eigen::SparseMatrix<double>;
-using Triplets = std::vector<Eigen::Triplet<double>>;
 
 Eigen::Map<Eigen::VectorXd> flat(Points3& p) { return Eigen::Map<Eigen::VectorXd>(p.data(), p.size()); }
 
@@ -21,29 +22,6 @@ double loadScale(const MassSpringModel& model, const Points3& f_ext) {
   for (int i = 0; i < model.nodeCount(); ++i) weight += model.mass[i] * model.mass[i];
   scale += std::sqrt(weight) * model.gravity.norm();
   return std::max(scale, 1e-12);  // unloaded free vibration: an absolute floor of 1e-12 N
-}
-
-// Pinned rows and columns become identity so pinned velocities stay zero.
-SparseMatrix assemble(const MassSpringModel& model, const Points3& x, double h, bool with_stiffness,
-                      Triplets& scratch) {
-  const int n = model.nodeCount();
-  scratch.clear();
-  for (int i = 0; i < n; ++i) {
-    for (int r = 0; r < 3; ++r) scratch.emplace_back(3 * i + r, 3 * i + r, model.pinned[i] ? 1.0 : model.mass[i]);
-  }
-  const std::size_t first = scratch.size();
-  appendDamping(model, x, h, scratch);
-  if (with_stiffness) appendStiffness(model, x, h * h, scratch);
-  std::size_t kept = first;
-  for (std::size_t k = first; k < scratch.size(); ++k) {
-    const auto& t = scratch[k];
-    if (model.pinned[t.row() / 3] || model.pinned[t.col() / 3]) continue;
-    scratch[kept++] = t;
-  }
-  scratch.resize(kept);
-  SparseMatrix A(3 * n, 3 * n);
-  A.setFromTriplets(scratch.begin(), scratch.end());
-  return A;
 }
 
 void zeroPinned(const MassSpringModel& model, Eigen::Ref<Eigen::VectorXd> r) {
@@ -68,17 +46,20 @@ bool finiteAndSlow(const MassSpringState& s, double max_speed, std::string& fail
 }  // namespace
 
 struct Integrator::Impl {
-  Triplets triplets;
+  explicit Impl(const MassSpringModel& model) : system(model) {}
+  detail::SystemMatrix system;
   Points3 force;
   Points3 x_trial, v_trial;
   Eigen::SimplicialLDLT<SparseMatrix> ldlt;
   bool pattern_analyzed = false;
+  bool factorised = false;
+  double last_rate = 0.0;
   // Fast implicit: the matrix M + h C0 + h^2 K0 at the rest configuration, factored once per h.
   std::optional<double> prefactored_h;
   Eigen::SimplicialLDLT<SparseMatrix> prefactored;
 };
 
-Integrator::Integrator(const MassSpringModel& model, const IntegratorDef& def) : def_(def), impl_(new Impl) {
+Integrator::Integrator(const MassSpringModel& model, const IntegratorDef& def) : def_(def), impl_(std::make_unique<Impl>(model)) {
   validate(def, "integrator");
   validate(model);
 }
@@ -111,7 +92,8 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       // iterate (Newton); the fast variant keeps the rest-state matrix (chord).
       const bool newton = def_.kind == IntegratorKind::kImplicitEuler;
       if (!newton && s.prefactored_h != h) {
-        s.prefactored.compute(assemble(model, model.rest_positions, h, true, s.triplets));
+        s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
+        s.prefactored.compute(s.system.matrix());
         if (s.prefactored.info() != Eigen::Success) throw InputError("integrator", "rest matrix factorisation failed");
         s.prefactored_h = h;
       }
@@ -128,20 +110,31 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       double res = residual(dv);
       const int max_iterations = newton ? def_.max_newton_iterations : def_.chord_iterations;
       int it = 0;
+      double rate = s.last_rate;  // residual ratio of the last iteration
       for (; it < max_iterations && (!newton || res > def_.newton_tolerance * scale); ++it) {
         Eigen::VectorXd delta;
-        if (newton) {
-          const SparseMatrix A = assemble(model, s.x_trial, h, true, s.triplets);
+        // Modified Newton: the tangent is re-linearised at the current iterate
+        // whenever the last factorisation stops cutting the residual fourfold
+        // per iteration (and on the first step). Otherwise it is reused, across
+        // iterations and steps: the converged backward-Euler answer is the same
+        // (the residual decides), and a factorisation costs ~30 back-solves.
+        const bool refactor = !s.factorised || rate > 0.25;
+        if (newton && refactor) {
+          s.system.assemble(model, s.x_trial, 1.0, h, h * h);
           if (!s.pattern_analyzed) {
-            s.ldlt.analyzePattern(A);
+            s.ldlt.analyzePattern(s.system.matrix());
             s.pattern_analyzed = true;
           }
-          s.ldlt.factorize(A);
+          s.ldlt.factorize(s.system.matrix());
+          s.factorised = true;
+          ++report.factorisations;
           if (s.ldlt.info() != Eigen::Success) {
             report.converged = false;
             report.failure = "tangent matrix factorisation failed";
             break;
           }
+        }
+        if (newton) {
           delta = -s.ldlt.solve(r);
         } else {
           delta = -s.prefactored.solve(r);
@@ -154,8 +147,10 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
           trial = residual(dv + alpha * delta);
         }
         dv += alpha * delta;
+        rate = trial / std::max(res, 1e-300);
         res = trial;
       }
+      s.last_rate = rate;
       if (newton && res > def_.newton_tolerance * scale) {
         report.converged = false;
         if (report.failure.empty()) report.failure = "Newton stopped at its iteration limit";
@@ -184,7 +179,7 @@ double solveStatic(const MassSpringModel& model, MassSpringState& state, double 
   const int n = model.nodeCount();
   const Points3 zero_v = Points3::Zero(3, n);
   Points3 f(3, n);
-  Triplets triplets;
+  detail::SystemMatrix system(model);
   Eigen::SimplicialLDLT<SparseMatrix> ldlt;
   const double scale = loadScale(model, state.f_ext);
   auto residual = [&](const Points3& x, Eigen::VectorXd& r) {
@@ -198,28 +193,12 @@ double solveStatic(const MassSpringModel& model, MassSpringState& state, double 
   bool analyzed = false;
   int stalled = 0;
   for (int it = 0; it < max_iterations && res > tolerance * scale; ++it) {
-    triplets.clear();
-    appendStiffness(model, state.x, 1.0, triplets);
-    std::size_t kept = 0;
-    for (const auto& t : triplets) {
-      if (!model.pinned[t.row() / 3] && !model.pinned[t.col() / 3]) triplets[kept++] = t;
-    }
-    triplets.resize(kept);
-    for (int i = 0; i < n; ++i) {
-      if (model.pinned[i]) {
-        for (int c = 0; c < 3; ++c) triplets.emplace_back(3 * i + c, 3 * i + c, 1.0);
-      }
-    }
     // A relative shift of 1e-12 makes directions with zero stiffness (a straight
     // chain's lateral motion at rest length) solvable; the exact residual still
     // decides convergence, so the solution is unchanged.
-    double max_diagonal = 0.0;
-    for (const auto& t : triplets) {
-      if (t.row() == t.col()) max_diagonal = std::max(max_diagonal, t.value());
-    }
-    for (int k = 0; k < 3 * n; ++k) triplets.emplace_back(k, k, 1e-12 * max_diagonal);
-    SparseMatrix K(3 * n, 3 * n);
-    K.setFromTriplets(triplets.begin(), triplets.end());
+    system.assemble(model, state.x, 0.0, 0.0, 1.0);
+    system.addToDiagonal(1e-12 * system.maxDiagonal());
+    const SparseMatrix& K = system.matrix();
     if (!analyzed) {
       ldlt.analyzePattern(K);
       analyzed = true;

@@ -45,11 +45,12 @@ struct Pose {
 
 // Bad user input: a scene field, a def struct member or a mesh element. `where` names
 // it (a JSON pointer such as "/tissue/material/youngs_modulus", a def member such as
-// "TissueDef::time_step", or "triangle 17"); what() carries "where: message".
+// "TissueDef::time_step", or "triangle 17"); what() carries "where: message"
+// (just the message when where is empty: the whole document is at fault).
 class InputError : public std::runtime_error {
  public:
   InputError(std::string where, const std::string& message)
-      : std::runtime_error(where + ": " + message), where_(std::move(where)) {}
+      : std::runtime_error(where.empty() ? message : where + ": " + message), where_(std::move(where)) {}
   const std::string& where() const { return where_; }
 
  private:

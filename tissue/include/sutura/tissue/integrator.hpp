@@ -7,7 +7,7 @@ namespace sutura::tissue {
 
 enum class IntegratorKind {
   kSymplecticEuler,  // explicit; stable below 2 / sqrt(lambda_max(M^-1 K))
-  kImplicitEuler,    // backward Euler, Newton on the tangent stiffness at the current state
+  kImplicitEuler,    // backward Euler, Newton on the tangent stiffness, converged to newton_tolerance
   kFastImplicit,     // backward Euler with a prefactored constant (rest) matrix: chord iterations
 };
 
@@ -36,6 +36,7 @@ struct StepReport {
   bool stable = true;        // false: non-finite state or speed over max_speed; state rolled back
   bool converged = true;     // implicit: residual under tolerance within the iteration limit
   int iterations = 0;        // Newton / chord iterations, summed over substeps
+  int factorisations = 0;    // tangent matrix factorisations (implicit Euler)
   double residual = 0.0;     // N, force residual norm of the last substep
   double residual_relative = 0.0;  // residual / load scale
   std::string failure;       // why `stable` or `converged` is false

@@ -1,0 +1,85 @@
+// The public entry point: a World built from a scene, stepped by dt.
+// Everything outside the library (CLI, tests, benchmarks, embedders) goes
+// through this API. Units SI; frames: world W.
+#pragma once
+
+#include <sutura/core/types.hpp>
+#include <sutura/engine/scene.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace sutura {
+
+// Wall time of each named stage of the last step, in microseconds.
+struct Profile {
+  struct Stage {
+    const char* name;
+    double microseconds;
+  };
+  std::vector<Stage> stages;
+  double total_us = 0.0;
+};
+
+// What a renderer needs. `topology_version` changes whenever triangles or
+// vertex count change (cuts), so a renderer re-uploads indices only then.
+struct RenderData {
+  const Points3* positions = nullptr;  // m, one column per vertex; valid until the next step
+  Points3 normals;                     // unit, outward, area-weighted per vertex
+  const std::vector<Triangle>* triangles = nullptr;  // counter-clockwise from outside
+  std::uint64_t topology_version = 0;
+};
+
+// Forces acting on the tissue this step, world frame, newtons.
+struct ForceReadout {
+  Vec3 external_load_W = Vec3::Zero();  // scripted + user loads
+  Vec3 clamp_reaction_W = Vec3::Zero();  // total force the pinned nodes exert on the tissue
+};
+
+class World {
+ public:
+  // @throws InputError naming the field (JSON pointer) or element at fault.
+  explicit World(const SceneDef& scene);
+  static World fromSceneFile(const std::string& path);
+  static World fromSceneJson(const std::string& json_text, const std::string& base_dir = ".");
+  ~World();
+  World(World&&) noexcept;
+  World& operator=(World&&) noexcept;
+
+  const SceneDef& scene() const;
+
+  // Advances by dt seconds (the scene's time_step if omitted). Returns false,
+  // without advancing, once the world has halted on an instability (reported
+  // as an EventKind::kInstability event; the state is the last finite one).
+  // @throws InputError if dt is not positive and finite.
+  bool step();
+  bool step(double dt);
+  bool halted() const;
+  double time() const;          // s
+  std::int64_t stepCount() const;
+
+  // A user load on one vertex, on top of the scene's scripted loads, held
+  // until changed or cleared. @throws InputError on a bad vertex or force.
+  void setUserLoad(int vertex, const Vec3& force_W);
+  void clearUserLoads();
+
+  ForceReadout forces() const;
+  double kineticEnergy() const;    // J
+  double elasticEnergy() const;    // J
+  double maxDisplacement() const;  // m, from the rest shape
+  int vertexCount() const;
+
+  // Events since the last call (and clears them).
+  std::vector<Event> takeEvents();
+  const Profile& lastProfile() const;
+  RenderData renderData() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sutura

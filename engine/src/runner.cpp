@@ -1,0 +1,127 @@
+#include <sutura/engine/runner.hpp>
+#include <sutura/engine/world.hpp>
+
+#include <sutura/tissue/mesh.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+namespace sutura {
+
+namespace {
+
+double percentile(std::vector<double> values, double q) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const std::size_t index = static_cast<std::size_t>(std::ceil(q * static_cast<double>(values.size()))) - 1;
+  return values[std::min(index, values.size() - 1)];
+}
+
+nlohmann::json eventJson(const Event& e) {
+  return {{"time_s", e.time},
+          {"kind", toString(e.kind)},
+          {"where", e.where},
+          {"point_m", {e.point_W.x(), e.point_W.y(), e.point_W.z()}},
+          {"force_N", {e.force_W.x(), e.force_W.y(), e.force_W.z()}},
+          {"detail", e.detail}};
+}
+
+}  // namespace
+
+RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
+  World world(scene);
+  namespace fs = std::filesystem;
+  fs::create_directories(options.out_dir);
+  RunSummary summary;
+  summary.trace_path = (fs::path(options.out_dir) / "trace.csv").string();
+  summary.summary_path = (fs::path(options.out_dir) / "summary.json").string();
+  summary.mesh_path = (fs::path(options.out_dir) / "final.obj").string();
+
+  std::FILE* trace = nullptr;
+  if (scene.outputs.trace) {
+    trace = std::fopen(summary.trace_path.c_str(), "w");
+    if (!trace) throw InputError(summary.trace_path, "cannot open for writing");
+    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J,wall_step_us\n");
+  }
+
+  // Round, not truncate: duration / time_step is rarely an exact binary fraction.
+  const auto total_steps = static_cast<std::int64_t>(std::llround(scene.duration / scene.time_step));
+  std::vector<double> step_us;
+  step_us.reserve(static_cast<std::size_t>(total_steps));
+  std::map<std::string, std::vector<double>> stage_us;
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto last_report = wall_start;
+  for (std::int64_t k = 0; k < total_steps; ++k) {
+    if (!world.step()) {
+      summary.halted = true;
+      break;
+    }
+    const Profile& profile = world.lastProfile();
+    step_us.push_back(profile.total_us);
+    for (const Profile::Stage& s : profile.stages) stage_us[s.name].push_back(s.microseconds);
+    for (Event& e : world.takeEvents()) summary.events.push_back(std::move(e));
+    if (trace) {
+      std::fprintf(trace, "%lld,%.9g,%.17g,%.17g,%.17g,%.17g,%.3f\n", static_cast<long long>(world.stepCount()),
+                   world.time(), world.forces().external_load_W.norm(), world.maxDisplacement(), world.kineticEnergy(),
+                   world.elasticEnergy(), profile.total_us);
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (options.progress && (now - last_report > std::chrono::milliseconds(500) || k + 1 == total_steps)) {
+      const double elapsed = std::chrono::duration<double>(now - wall_start).count();
+      *options.progress << "\rstep " << (k + 1) << "/" << total_steps << "  t = " << world.time() << " s  "
+                        << static_cast<long long>((k + 1) / std::max(elapsed, 1e-9)) << " steps/s" << std::flush;
+      last_report = now;
+    }
+  }
+  for (Event& e : world.takeEvents()) summary.events.push_back(std::move(e));  // the halting step's events
+  if (options.progress) *options.progress << "\n";
+  if (trace) std::fclose(trace);
+
+  summary.steps = world.stepCount();
+  summary.simulated_time = world.time();
+  summary.median_us = percentile(step_us, 0.5);
+  summary.p99_us = percentile(step_us, 0.99);
+  summary.max_us = step_us.empty() ? 0.0 : *std::max_element(step_us.begin(), step_us.end());
+
+  if (scene.outputs.final_mesh) {
+    const RenderData render = world.renderData();
+    tissue::saveObj(summary.mesh_path, *render.positions, *render.triangles);
+  }
+  if (scene.outputs.summary) {
+    nlohmann::json out;
+    out["scene"] = scene.name;
+    out["model"] = toString(scene.tissue.model);
+    out["integrator"] = tissue::toString(scene.tissue.integrator.kind);
+    out["substeps"] = scene.tissue.integrator.substeps;
+    out["time_step_s"] = scene.time_step;
+    out["steps"] = summary.steps;
+    out["simulated_time_s"] = summary.simulated_time;
+    out["halted"] = summary.halted;
+    out["wall_step_us"] = {{"median", summary.median_us}, {"p99", summary.p99_us}, {"max", summary.max_us}};
+    nlohmann::json stages = nlohmann::json::object();
+    for (const auto& [name, values] : stage_us) {
+      stages[name] = {{"median", percentile(values, 0.5)}, {"p99", percentile(values, 0.99)},
+                      {"max", *std::max_element(values.begin(), values.end())}};
+    }
+    out["wall_stage_us"] = stages;
+    out["final"] = {{"max_displacement_m", world.maxDisplacement()},
+                    {"kinetic_energy_J", world.kineticEnergy()},
+                    {"elastic_energy_J", world.elasticEnergy()}};
+    nlohmann::json events = nlohmann::json::array();
+    for (const Event& e : summary.events) events.push_back(eventJson(e));
+    out["events"] = events;
+    std::ofstream file(summary.summary_path);
+    if (!file) throw InputError(summary.summary_path, "cannot open for writing");
+    file << out.dump(2) << "\n";
+  }
+  return summary;
+}
+
+}  // namespace sutura

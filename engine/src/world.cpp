@@ -1,0 +1,283 @@
+#include <sutura/engine/world.hpp>
+
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/surface_model.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <string>
+
+namespace sutura {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double microsecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::micro>(Clock::now() - start).count();
+}
+
+std::string pointer(const std::string& base, std::size_t index) { return base + "/" + std::to_string(index); }
+
+std::vector<std::uint8_t> resolvePins(const TissueDef& tissue, const tissue::TriangleMesh& mesh) {
+  const int n = mesh.vertexCount();
+  std::vector<std::uint8_t> pinned(n, 0);
+  const double z_lo = mesh.vertices.row(2).minCoeff(), z_hi = mesh.vertices.row(2).maxCoeff();
+  // Vertices generated on an end plane can sit a few ulps off it.
+  const double slack = 1e-9 * std::max(1.0, z_hi - z_lo);
+  for (std::size_t k = 0; k < tissue.pins.size(); ++k) {
+    const PinDef& pin = tissue.pins[k];
+    const std::string where = pointer("/tissue/pins", k);
+    switch (pin.kind) {
+      case PinDef::Kind::kEnds:
+        for (int i = 0; i < n; ++i) {
+          const double z = mesh.vertices(2, i);
+          if (z <= z_lo + pin.end_extent + slack || z >= z_hi - pin.end_extent - slack) pinned[i] = 1;
+        }
+        break;
+      case PinDef::Kind::kVertices:
+        for (std::size_t j = 0; j < pin.vertices.size(); ++j) {
+          const int v = pin.vertices[j];
+          if (v < 0 || v >= n) {
+            throw InputError(pointer(where + "/vertices", j),
+                             "vertex " + std::to_string(v) + " out of range: the mesh has " + std::to_string(n) + " vertices");
+          }
+          pinned[v] = 1;
+        }
+        break;
+      case PinDef::Kind::kBox:
+        for (int i = 0; i < n; ++i) {
+          const Vec3 p = mesh.vertices.col(i);
+          if ((p.array() >= pin.box_min.array()).all() && (p.array() <= pin.box_max.array()).all()) pinned[i] = 1;
+        }
+        break;
+    }
+  }
+  return pinned;
+}
+
+// A scripted load resolved against the mesh: the vertices it acts on and the
+// force on each at full magnitude.
+struct ResolvedLoad {
+  LoadDef def;
+  std::vector<int> vertices;
+  std::vector<Vec3> force_at_full;  // N per vertex
+};
+
+// Deterministic on every platform: mt19937_64 is specified exactly by the
+// standard, and the draw avoids the implementation-defined distributions.
+std::vector<int> drawVertices(int count, std::uint64_t seed, const std::vector<std::uint8_t>& pinned) {
+  std::vector<int> free;
+  for (int i = 0; i < static_cast<int>(pinned.size()); ++i) {
+    if (!pinned[i]) free.push_back(i);
+  }
+  std::mt19937_64 rng(seed);
+  std::vector<int> chosen;
+  // Partial Fisher-Yates with rejection-free modulo on 64 bits (bias < 1e-15).
+  for (int k = 0; k < count; ++k) {
+    const std::size_t remaining = free.size() - k;
+    const std::size_t pick = k + static_cast<std::size_t>(rng() % remaining);
+    std::swap(free[k], free[pick]);
+    chosen.push_back(free[k]);
+  }
+  return chosen;
+}
+
+std::vector<ResolvedLoad> resolveLoads(const SceneDef& scene, const tissue::TriangleMesh& mesh,
+                                       const std::vector<std::uint8_t>& pinned) {
+  const int n = mesh.vertexCount();
+  const Points3 normals = tissue::vertexNormals(mesh.vertices, mesh.triangles);
+  int free_count = 0;
+  for (std::uint8_t p : pinned) free_count += !p;
+  std::vector<ResolvedLoad> loads;
+  for (std::size_t k = 0; k < scene.loads.size(); ++k) {
+    const LoadDef& def = scene.loads[k];
+    const std::string where = pointer("/loads", k);
+    ResolvedLoad load{def, {}, {}};
+    if (def.target == LoadDef::Target::kVertexNormal) {
+      if (def.vertex < 0 || def.vertex >= n) {
+        throw InputError(where + "/vertex",
+                         "vertex " + std::to_string(def.vertex) + " out of range: the mesh has " + std::to_string(n) + " vertices");
+      }
+      if (pinned[def.vertex]) throw InputError(where + "/vertex", "vertex " + std::to_string(def.vertex) + " is pinned");
+      load.vertices = {def.vertex};
+      // The inward normal at rest, held fixed: a dead load, so its work has a potential.
+      load.force_at_full = {-def.force * normals.col(def.vertex)};
+    } else {
+      if (def.count > free_count) {
+        throw InputError(where + "/count", "asks for " + std::to_string(def.count) + " vertices but only " +
+                                               std::to_string(free_count) + " are free");
+      }
+      load.vertices = drawVertices(def.count, def.seed, pinned);
+      const Vec3 per_vertex = (def.force / def.count) * def.direction.normalized();
+      load.force_at_full.assign(load.vertices.size(), per_vertex);
+    }
+    loads.push_back(std::move(load));
+  }
+  return loads;
+}
+
+double loadFactor(const LoadDef& def, double t) {
+  if (t < def.start || t >= def.end) return 0.0;
+  if (def.profile == LoadDef::Profile::kRamp && def.ramp_time > 0) return std::min(1.0, (t - def.start) / def.ramp_time);
+  return 1.0;
+}
+
+}  // namespace
+
+struct World::Impl {
+  SceneDef scene;
+  tissue::TriangleMesh mesh;
+  tissue::MassSpringModel model;
+  tissue::MassSpringState state;
+  tissue::Integrator integrator;
+  std::vector<ResolvedLoad> loads;
+  std::vector<std::pair<int, Vec3>> user_loads;
+  std::vector<Event> events;
+  Profile profile;
+  bool halted = false;
+  std::int64_t steps = 0;
+  std::uint64_t topology_version = 1;
+
+  static tissue::TriangleMesh loadMesh(const SceneDef& scene) {
+    if (scene.tissue.mesh_asset.empty()) return tissue::makeVessel(scene.tissue.vessel);
+    tissue::TriangleMesh mesh = tissue::loadObj(scene.tissue.mesh_asset);
+    tissue::validateMesh(mesh, scene.tissue.mesh_asset);
+    return mesh;
+  }
+
+  static tissue::MassSpringModel buildModel(const SceneDef& scene, const tissue::TriangleMesh& mesh) {
+    if (scene.tissue.model != ModelKind::kSurface) {
+      throw InputError("/tissue/model", std::string("model \"") + toString(scene.tissue.model) +
+                                            "\" is not available in this build; use \"surface\"");
+    }
+    return tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity);
+  }
+
+  explicit Impl(const SceneDef& def)
+      : scene((validate(def), def)),
+        mesh(loadMesh(scene)),
+        model(buildModel(scene, mesh)),
+        state(tissue::makeState(model)),
+        integrator(model, scene.tissue.integrator),
+        loads(resolveLoads(scene, mesh, model.pinned)) {}
+
+  void applyLoads(double t) {
+    state.f_ext.setZero();
+    for (const ResolvedLoad& load : loads) {
+      const double factor = loadFactor(load.def, t);
+      if (factor == 0.0) continue;
+      for (std::size_t k = 0; k < load.vertices.size(); ++k) state.f_ext.col(load.vertices[k]) += factor * load.force_at_full[k];
+    }
+    for (const auto& [vertex, force] : user_loads) state.f_ext.col(vertex) += force;
+  }
+};
+
+World::World(const SceneDef& scene) : impl_(std::make_unique<Impl>(scene)) {}
+World World::fromSceneFile(const std::string& path) { return World(loadSceneFile(path)); }
+World World::fromSceneJson(const std::string& json_text, const std::string& base_dir) {
+  return World(parseScene(json_text, base_dir));
+}
+World::~World() = default;
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+
+const SceneDef& World::scene() const { return impl_->scene; }
+bool World::step() { return step(impl_->scene.time_step); }
+
+bool World::step(double dt) {
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite, got " + std::to_string(dt));
+  Impl& w = *impl_;
+  if (w.halted) return false;
+  const auto t0 = Clock::now();
+  w.profile.stages.clear();
+
+  auto stage_start = Clock::now();
+  // Loads are evaluated at the end of the step, where backward Euler balances forces.
+  w.applyLoads(w.state.time + dt);
+  w.profile.stages.push_back({"loads", microsecondsSince(stage_start)});
+
+  stage_start = Clock::now();
+  const tissue::StepReport report = w.integrator.step(w.model, w.state, dt);
+  w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
+
+  const double t_end = w.state.time + (report.stable ? 0.0 : dt);
+  if (!report.stable) {
+    w.halted = true;
+    Event e;
+    e.time = t_end;
+    e.kind = EventKind::kInstability;
+    e.detail = report.failure + " (" + tissue::toString(w.integrator.def().kind) + ", dt " + std::to_string(dt) +
+               " s, " + std::to_string(w.integrator.def().substeps) + " substeps); state rolled back to t = " +
+               std::to_string(w.state.time) + " s";
+    w.events.push_back(std::move(e));
+  } else if (!report.converged) {
+    Event e;
+    e.time = t_end;
+    e.kind = EventKind::kSolverNotConverged;
+    e.detail = report.failure + ", relative residual " + std::to_string(report.residual_relative);
+    w.events.push_back(std::move(e));
+  }
+  if (report.stable) ++w.steps;
+  w.profile.total_us = microsecondsSince(t0);
+  return report.stable;
+}
+
+bool World::halted() const { return impl_->halted; }
+double World::time() const { return impl_->state.time; }
+std::int64_t World::stepCount() const { return impl_->steps; }
+
+void World::setUserLoad(int vertex, const Vec3& force_W) {
+  Impl& w = *impl_;
+  if (vertex < 0 || vertex >= w.model.nodeCount()) throw InputError("setUserLoad.vertex", "out of range: " + std::to_string(vertex));
+  if (!force_W.allFinite()) throw InputError("setUserLoad.force_W", "non-finite force");
+  for (auto& [v, f] : w.user_loads) {
+    if (v == vertex) {
+      f = force_W;
+      return;
+    }
+  }
+  w.user_loads.emplace_back(vertex, force_W);
+}
+
+void World::clearUserLoads() { impl_->user_loads.clear(); }
+
+ForceReadout World::forces() const {
+  const Impl& w = *impl_;
+  ForceReadout out;
+  for (Eigen::Index i = 0; i < w.state.f_ext.cols(); ++i) out.external_load_W += w.state.f_ext.col(i);
+  Points3 f;
+  tissue::computeForces(w.model, w.state.x, w.state.v, w.state.f_ext, f);
+  for (int i = 0; i < w.model.nodeCount(); ++i) {
+    if (w.model.pinned[i]) out.clamp_reaction_W -= f.col(i);
+  }
+  return out;
+}
+
+double World::kineticEnergy() const { return tissue::kineticEnergy(impl_->model, impl_->state.v); }
+double World::elasticEnergy() const { return tissue::elasticEnergy(impl_->model, impl_->state.x); }
+double World::maxDisplacement() const {
+  return (impl_->state.x - impl_->model.rest_positions).colwise().norm().maxCoeff();
+}
+int World::vertexCount() const { return impl_->model.nodeCount(); }
+
+std::vector<Event> World::takeEvents() {
+  std::vector<Event> out;
+  out.swap(impl_->events);
+  return out;
+}
+
+const Profile& World::lastProfile() const { return impl_->profile; }
+
+RenderData World::renderData() const {
+  const Impl& w = *impl_;
+  RenderData data;
+  data.positions = &w.state.x;
+  data.normals = tissue::vertexNormals(w.state.x, w.mesh.triangles);
+  data.triangles = &w.mesh.triangles;
+  data.topology_version = w.topology_version;
+  return data;
+}
+
+}  // namespace sutura
