@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace sutura::tools {
 
@@ -22,7 +23,9 @@ Pose checkedPose(const Pose& X_WT, const std::string& where) {
     throw InputError(where + ".R_WT", "quaternion must be unit (within 1e-6), got norm " + detail::formatValue(norm));
   }
   Pose X = X_WT;
-  X.R_WT.normalize();
+  // Renormalise only what rounding cannot explain, so that a pose that is
+  // already unit (a key, a slerp result) passes through bit for bit.
+  if (std::abs(norm - 1.0) > 8.0 * std::numeric_limits<double>::epsilon()) X.R_WT.normalize();
   return X;
 }
 

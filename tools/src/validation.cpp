@@ -1,14 +1,17 @@
 #include "validation.hpp"
 
 #include <cmath>
-#include <cstdio>
+#include <charconv>
 
 namespace sutura::tools::detail {
 
 std::string formatValue(double value) {
+  // Shortest text that reads back as the same double: -0.00015, not -0.00014999999999999999.
+  if (std::isnan(value)) return "nan";
+  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
   char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.17g", value);
-  return buffer;
+  const auto result = std::to_chars(buffer, buffer + sizeof buffer, value);
+  return std::string(buffer, result.ptr);
 }
 
 std::string formatValue(const Vec3& value) {
