@@ -129,27 +129,11 @@ Mtd boxTriangleMtd(const BoxFrame& f, const TriangleGeom& tri, const Vec3& n, do
   return best;
 }
 
-void checkBox(const Box& box) {
-  if (!box.X_WB.isFinite()) throw InputError("Box::X_WB", "non-finite pose");
-  const double qn = box.X_WB.R_WT.norm();
-  if (std::abs(qn - 1.0) > 1e-9) {
-    std::ostringstream s;
-    s.precision(17);
-    s << "rotation quaternion must be unit, |q| = " << qn;
-    throw InputError("Box::X_WB", s.str());
-  }
-  if (!box.half_extents.allFinite() || (box.half_extents.array() < 0.0).any()) {
-    std::ostringstream s;
-    s << "half extents must be finite and >= 0 m, got (" << box.half_extents.transpose() << ")";
-    throw InputError("Box::half_extents", s.str());
-  }
-}
-
 }  // namespace
 
 TriangleContact boxTriangle(const Box& box, const TriangleGeom& triangle) {
   const Vec3 n = detail::checkTriangle(triangle);
-  checkBox(box);
+  detail::checkBox(box);
   const BoxFrame f = makeFrame(box);
   const double tol = detail::roundingTolerance(
       {detail::magnitude(triangle), f.c.cwiseAbs().maxCoeff() + f.h.sum()});

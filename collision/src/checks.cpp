@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cmath>
 #include <limits>
 #include <sstream>
 
@@ -48,6 +49,23 @@ Vec3 checkTriangle(const TriangleGeom& triangle) {
   }
   return cross.normalized();
 }
+
+void checkBox(const Box& box) {
+  if (!box.X_WB.isFinite()) throw InputError("Box::X_WB", "non-finite pose");
+  const double qn = box.X_WB.R_WT.norm();
+  if (std::abs(qn - 1.0) > 1e-9) {
+    std::ostringstream s;
+    s.precision(17);
+    s << "rotation quaternion must be unit, |q| = " << qn;
+    throw InputError("Box::X_WB", s.str());
+  }
+  if (!box.half_extents.allFinite() || (box.half_extents.array() < 0.0).any()) {
+    std::ostringstream s;
+    s << "half extents must be finite and >= 0 m, got (" << box.half_extents.transpose() << ")";
+    throw InputError("Box::half_extents", s.str());
+  }
+}
+
 
 double roundingTolerance(std::initializer_list<double> magnitudes) {
   double m = 0.0;

@@ -11,6 +11,8 @@ namespace sutura::collision::detail {
 
 void checkFinite(const Vec3& p, const char* where);
 void checkRadius(double radius, const char* where);
+// Finite pose, unit quaternion (to 1e-9), finite half extents >= 0.
+void checkBox(const Box& box);
 // Finite vertices and |AB x AC| >= 1e-14 |longest edge|^2. Returns the unit normal.
 Vec3 checkTriangle(const TriangleGeom& triangle);
 

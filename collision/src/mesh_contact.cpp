@@ -4,6 +4,8 @@
 #include <sutura/collision/capsule_triangle.hpp>
 #include <sutura/collision/sphere_triangle.hpp>
 
+#include "checks.hpp"
+
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -26,6 +28,19 @@ Aabb boundsOf(const Box& b) {
   return {b.X_WB.p_WT - e, b.X_WB.p_WT + e};
 }
 
+// Shapes are checked before the cull, so a bad shape never passes silently
+// because no triangle was near it.
+void checkShape(const Sphere& s) {
+  detail::checkFinite(s.p_WC, "Sphere::p_WC");
+  detail::checkRadius(s.radius, "Sphere::radius");
+}
+void checkShape(const Capsule& c) {
+  detail::checkFinite(c.p_WA, "Capsule::p_WA");
+  detail::checkFinite(c.p_WB, "Capsule::p_WB");
+  detail::checkRadius(c.radius, "Capsule::radius");
+}
+void checkShape(const Box& b) { detail::checkBox(b); }
+
 TriangleContact kernel(const Sphere& s, const TriangleGeom& t) { return sphereTriangle(s, t); }
 TriangleContact kernel(const Capsule& c, const TriangleGeom& t) { return capsuleTriangle(c, t); }
 TriangleContact kernel(const Box& b, const TriangleGeom& t) { return boxTriangle(b, t); }
@@ -34,12 +49,8 @@ template <class Shape>
 std::vector<Contact> findContactsImpl(const Shape& shape, const Points3& p_WV,
                                       const std::vector<Triangle>& triangles, const MeshContactDef& def) {
   validate(def);
+  checkShape(shape);
   Aabb box = boundsOf(shape);
-  if (!box.lo.allFinite() || !box.hi.allFinite()) {
-    // Let the kernel name the bad field on the first triangle; an empty mesh has nothing to test.
-    box.lo.setConstant(-std::numeric_limits<double>::infinity());
-    box.hi.setConstant(std::numeric_limits<double>::infinity());
-  }
   box.lo.array() -= def.margin;
   box.hi.array() += def.margin;
 
