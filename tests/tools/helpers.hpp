@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 namespace sutura::tools::testing {
@@ -20,6 +21,13 @@ inline Pose makePose(const Vec3& p, double angle = 0.0, const Vec3& axis = Vec3:
 // Angle (rad) between two rotations.
 inline double angleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
   return a.angularDistance(b);
+}
+
+// Three significant digits, for RecordProperty of measured figures.
+inline std::string sig3(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3g", v);
+  return buffer;
 }
 
 // Runs `f` and returns the InputError's where(), failing if nothing is thrown.

@@ -46,7 +46,7 @@ TEST(DynamicTool, NeedleSettlesAgainstConstantForceAtTip) {
   EXPECT_LT(s.torque_error, 0.01);
   ASSERT_GT(s.steps_to_1_percent, 0);
   RecordProperty("needle_steps_to_1_percent", s.steps_to_1_percent);
-  RecordProperty("needle_force_error", std::to_string(s.force_error));
+  RecordProperty("needle_force_error", testing::sig3(s.force_error));
   // At rest the coupling force is the spring alone: k (p_target - p_T).
   const Vec3 spring = def.coupling.linear_stiffness * (X.p_WT - world.pose(id).p_WT);
   EXPECT_LT((spring - world.wrenches(id).coupling_W.force_W).norm(), 0.01 * force.norm());

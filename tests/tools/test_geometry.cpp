@@ -49,8 +49,8 @@ TEST(ToolGeometry, NeedleMassPropertiesMatchTheArc) {
   const double inertia_err = (mc.I_TCm_T - I_com_default).norm() / I_com_default.norm();
   EXPECT_LT(com_err, 0.01 * def.arc_radius);
   EXPECT_LT(inertia_err, 0.01);
-  RecordProperty("default_needle_com_error_m", std::to_string(com_err));
-  RecordProperty("default_needle_inertia_rel_error", std::to_string(inertia_err));
+  RecordProperty("default_needle_com_error_m", testing::sig3(com_err));
+  RecordProperty("default_needle_inertia_rel_error", testing::sig3(inertia_err));
 }
 
 TEST(ToolGeometry, ScalpelMassPropertiesFromTwoBoxes) {

@@ -80,7 +80,7 @@ TEST(NeedleContact, ExplicitLimitIsBelowTheFrame) {
   const double h_explicit = 2.0 * std::sqrt(m / kContactStiffness);
   EXPECT_NEAR(h_explicit, 0.476e-3, 0.001e-3);
   EXPECT_LT(h_explicit, ToolWorldDef{}.time_step);
-  RecordProperty("explicit_limit_s", std::to_string(h_explicit));
+  RecordProperty("explicit_limit_s", testing::sig3(h_explicit));
 }
 
 TEST(NeedleContact, SettlesWithStiffnessGiven) {
@@ -93,8 +93,8 @@ TEST(NeedleContact, SettlesWithStiffnessGiven) {
   EXPECT_LT(r.depth_spread, 1e-9);
   EXPECT_LT(r.max_tip_speed_late, 1e-6);
   RecordProperty("steps_to_1_percent", r.steps_to_1_percent);
-  RecordProperty("depth_m", std::to_string(r.depth));
-  RecordProperty("force_error", std::to_string(r.force_error));
+  RecordProperty("depth_m", testing::sig3(r.depth));
+  RecordProperty("force_error", testing::sig3(r.force_error));
 }
 
 TEST(NeedleContact, SettlesWithForceOnlyUnderTheCouplingRule) {
@@ -108,7 +108,7 @@ TEST(NeedleContact, SettlesWithForceOnlyUnderTheCouplingRule) {
   EXPECT_LT(r.depth, 1e-3);
   EXPECT_LT(r.depth_spread, 1e-9);
   RecordProperty("steps_to_1_percent", r.steps_to_1_percent);
-  RecordProperty("depth_m", std::to_string(r.depth));
+  RecordProperty("depth_m", testing::sig3(r.depth));
 }
 
 TEST(NeedleContact, RuleIsSharpForForceOnlyContact) {
@@ -120,7 +120,7 @@ TEST(NeedleContact, RuleIsSharpForForceOnlyContact) {
   EXPECT_GT(unstable.depth_spread, 1e-5);  // keeps bouncing by more than 10 um
   const PressRun stable = pressIntoPlane(true, soft, 2000);
   EXPECT_LT(stable.force_error, 0.01);
-  RecordProperty("unstable_depth_spread_m", std::to_string(unstable.depth_spread));
+  RecordProperty("unstable_depth_spread_m", testing::sig3(unstable.depth_spread));
 }
 
 }  // namespace

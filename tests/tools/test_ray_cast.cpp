@@ -82,7 +82,7 @@ TEST_P(RayCast, HitsNeedleArcAtAnalyticPoint) {
   hit = world.rayCast(X.apply(3 * R * mid_T), X.p_WT);
   ASSERT_TRUE(hit.has_value());
   EXPECT_LT((hit->p_W - X.apply((R * std::cos(dtheta / 2) + r) * mid_T)).norm(), 1e-15);
-  RecordProperty("chord_sag_m", std::to_string(R * (1 - std::cos(dtheta / 2))));
+  RecordProperty("chord_sag_m", testing::sig3(R * (1 - std::cos(dtheta / 2))));
 }
 
 INSTANTIATE_TEST_SUITE_P(Poses, RayCast, ::testing::Range(0, 4));
@@ -139,13 +139,11 @@ TEST(RayCastEdges, BulletNativeRayTestErrorAtMillimetreScale) {
       ++misses;
       continue;
     }
-    const double t_exact = (0.05 - 0.2e-3) / 0.1;  // reaches z = +0.2 mm
-    const double z_exact = 0.2e-3;
-    (void)t_exact;
+    const double z_exact = 0.2e-3;  // the box's top face
     worst = std::max(worst, std::abs(cb.m_hitPointWorld.z() - z_exact));
   }
   cw.removeCollisionObject(&obj);
-  RecordProperty("bullet_raytest_worst_error_m", std::to_string(worst));
+  RecordProperty("bullet_raytest_worst_error_m", testing::sig3(worst));
   RecordProperty("bullet_raytest_misses", misses);
   std::printf("Bullet native rayTest on a 0.4 mm thick blade: worst error %.3g m, %d misses of 21\n", worst, misses);
   SUCCEED();

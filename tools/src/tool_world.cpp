@@ -78,12 +78,15 @@ class ToolCompoundShape : public btCompoundShape {
   double breaking_threshold_;
 };
 
-// A filter group of our own: tools only ever pair with tools.
+// A filter group of our own, paired with nothing (mask 0 below).
 constexpr int kToolGroup = 64;
 
 // Every Bullet threshold of a tool body, scaled from its thinnest feature
 // (0.2 mm for both default tools). Bullet's defaults assume metre-sized bodies
-// (4 cm margins, 0.8 m/s sleeping threshold, 2 cm breaking threshold).
+// (4 cm margins, 0.8 m/s sleeping threshold, 2 cm breaking threshold). The CCD
+// and contact values act only on contact pairs, which this world never forms,
+// and Bullet clamps CCD motion of convex bodies only, never of a compound: they
+// are set so that nothing here runs on a metre-scale default (docs/tools.md).
 struct BodySettings {
   double box_margin;                    // inside the box: outer faces stay at the half extents
   double ccd_motion_threshold;          // CCD once a step moves the body by more than this
@@ -265,10 +268,10 @@ struct ToolWorld::Impl {
     info.m_startWorldTransform = toBt(X_WT * t->geom.X_TB);
     info.m_linearDamping = 0.0;   // the coupling damps; Bullet's drag would fight the target
     info.m_angularDamping = 0.0;
-    info.m_friction = 0.3;        // steel on steel, lubricated by tissue fluid (tool-tool only)
+    info.m_friction = 0.3;        // steel on wet steel; unused while tools pair with nothing
     info.m_rollingFriction = 0.0;
     info.m_spinningFriction = 0.0;
-    info.m_restitution = 0.0;     // instruments do not bounce off each other at these speeds
+    info.m_restitution = 0.0;     // no bounce; unused while tools pair with nothing
     info.m_linearSleepingThreshold = 0.0;  // Bullet's 0.8 m/s would freeze a hand-held tool
     info.m_angularSleepingThreshold = 0.0;
     info.m_additionalDamping = false;
@@ -293,7 +296,10 @@ struct ToolWorld::Impl {
       slots.emplace_back();
     }
     t->body->setUserIndex(static_cast<int>(index));
-    world.addRigidBody(t->body.get(), kToolGroup, def.tool_tool_contact ? kToolGroup : 0);
+    // Mask 0: no broad-phase pairs, so Bullet's solver never adds a contact
+    // impulse the reported wrenches would not show. The proxy still serves
+    // ray culling.
+    world.addRigidBody(t->body.get(), kToolGroup, 0);
     world.updateSingleAabb(t->body.get());
     slots[index].tool = std::move(t);
     return {index, slots[index].generation};
@@ -459,7 +465,7 @@ void ToolWorld::step() {
       }
       // Bullet integrates v += F dt / m and w += I^-1 tau dt, then the
       // transform; handing it the forces that produce u' keeps Bullet the
-      // integrator (and lets its solver add tool-tool contact impulses).
+      // integrator of record.
       const Vec3 force = in.mass * (r.v_WCm - in.v_WCm) / dt;
       const Vec3 torque = in.I_W * (r.w_W - in.w_W) / dt;
       body.applyCentralForce(toBt(force));

@@ -57,9 +57,8 @@ struct ToolWorldDef {
   // (linearised with their stiffness). The implicit coupling is stable with 1.
   int substeps = 1;
   Vec3 gravity = Vec3::Zero();  // m/s^2, acts on dynamic tools
-  // Instrument-instrument contact through Bullet's solver. Off by default: the
-  // engine's contacts are tool-tissue, computed by collision/.
-  bool tool_tool_contact = false;
+  // Tools do not touch one another here: the engine's contacts are tool-tissue,
+  // computed by collision/ and handed back as loads (see docs/tools.md).
 };
 void validate(const ToolWorldDef& def);
 
