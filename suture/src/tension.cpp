@@ -16,7 +16,7 @@ constexpr int kSpan = 0, kFriction = 1, kKnot = 2;
 // Friction in several gripping holes is statically indeterminate for an inextensible
 // thread. A small penalty picks the least-norm split, which is what equally compliant
 // holes share; it is weighted far below the balance rows so it never trades balance.
-constexpr double kFrictionRegularisation = 1e-4;
+constexpr double kFrictionRegularisation = 1e-5;
 
 }  // namespace
 

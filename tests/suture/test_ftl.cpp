@@ -37,7 +37,8 @@ TEST(FollowTheLeader, StraightChainPulledAlongItsAxisTranslatesExactly) {
     for (int i = 0; i <= n; ++i) x.col(i) = origin + i * l * axis;
     const Points3 before = x;
     const Vec3 shift = -0.37e-3 * axis;  // the leader moves away from the chain
-    followTheLeader(x, 0, n, origin + shift, l);
+    x.col(0) = origin + shift;
+    followTheLeader(x, 1, n, x.col(0), l, l);
     for (int i = 0; i <= n; ++i)
       EXPECT_LE((x.col(i) - (before.col(i) + shift)).norm(), 16 * kEps * 0.05) << "node " << i;
     EXPECT_LE(worstLinkError(x, 0, n, l), 16 * kEps * 0.05);
@@ -51,7 +52,10 @@ double tractrixError(double h, double X_end, double l) {
   x.col(0) = Vec3::Zero();
   x.col(1) = Vec3(0.0, l, 0.0);
   const int steps = static_cast<int>(std::lround(X_end / h));
-  for (int k = 1; k <= steps; ++k) followTheLeader(x, 0, 1, Vec3(k * h, 0.0, 0.0), l);
+  for (int k = 1; k <= steps; ++k) {
+    x.col(0) = Vec3(k * h, 0.0, 0.0);
+    followTheLeader(x, 1, 1, x.col(0), l, l);
+  }
   const Vec3 exact(X_end - l * std::tanh(X_end / l), l / std::cosh(X_end / l), 0.0);
   return (x.col(1) - exact).norm();
 }
@@ -78,7 +82,7 @@ TEST(RelaxTowardGravity, KeepsLinkLengthsAndHangsAfterManySteps) {
   for (int i = 0; i <= n; ++i) x.col(i) = Vec3(i * l, 0.0, 0.0);
   const Vec3 down(0, 0, -1);
   for (int k = 0; k < 400; ++k) {
-    relaxTowardGravity(x, 0, n, down, 1.0 - std::exp(-1e-3 / 0.05), l);
+    relaxTowardGravity(x, 1, n, x.col(0), l, l, down, 1.0 - std::exp(-1e-3 / 0.05));
     ASSERT_LE(worstLinkError(x, 0, n, l), 1e-15);
   }
   EXPECT_NEAR(x.col(n).z(), -n * l, 1e-6);  // hangs straight down from node 0
@@ -89,11 +93,15 @@ TEST(PlaceStraightSpan, LandsOnTheEndWhenTautAndShortWhenAskedTooMuch) {
   const double l = 1e-3;
   Points3 x = Points3::Zero(3, 11);
   const Vec3 a(0.01, 0.02, 0.0), dir = Vec3(1, 1, 1).normalized();
-  EXPECT_EQ(placeStraightSpan(x, 0, 10, a, a + 10 * l * dir, l), 0.0);
-  EXPECT_LE((x.col(10) - (a + 10 * l * dir)).norm(), 1e-17 * 100);
-  const double short_by = placeStraightSpan(x, 0, 10, a, a + 12 * l * dir, l);
+  // Nodes 1..9 between a and b, 0.3 l after a and 0.7 l before b.
+  x.col(0) = a;
+  const Vec3 b = a + 9 * l * dir;
+  EXPECT_LE(placeStraightSpan(x, 1, 9, a, b, 0.3 * l, l, 0.7 * l), 1e-17);
+  EXPECT_NEAR((x.col(1) - a).norm(), 0.3 * l, 1e-18);
+  EXPECT_NEAR((b - x.col(9)).norm(), 0.7 * l, 1e-17);
+  EXPECT_LE(worstLinkError(x, 1, 9, l), 1e-17);
+  const double short_by = placeStraightSpan(x, 1, 9, a, a + 11 * l * dir, 0.3 * l, l, 0.7 * l);
   EXPECT_NEAR(short_by, 2 * l, 1e-15);
-  EXPECT_LE(worstLinkError(x, 0, 10, l), 1e-16);
 }
 
 // Continuous catenary with chord rho (horizontal) and length L: L = 2a sinh(rho / 2a),
@@ -116,16 +124,18 @@ TEST(PlaceHangingSpan, MatchesTheCatenaryAndClosesExactly) {
     Points3 x = Points3::Zero(3, n + 1);
     const Vec3 a(0, 0, 0), b(rho, 0, 0);
     Vec3 C = Vec3::Zero();
-    const CatenaryResult r = placeHangingSpan(x, 0, n, a, b, l, g, C);
+    x.col(0) = a;
+    const CatenaryResult r = placeHangingSpan(x, 1, n - 1, a, b, l, l, l, g, C);
     ASSERT_TRUE(r.converged) << "slack ratio " << slack_ratio;
     EXPECT_LE(r.closure_error, 1e-12 * L);
-    EXPECT_LE(worstLinkError(x, 0, n, l), 1e-17 * 10);
+    EXPECT_LE(worstLinkError(x, 0, n - 1, l), 1e-17 * 10);
+    EXPECT_NEAR((b - x.col(n - 1)).norm(), l, 1e-12 * L);
     // It hangs: the middle node is the lowest, by the catenary's sag to O(l).
     const double sag = -x.col(n / 2).z();
     EXPECT_NEAR(sag, catenarySag(rho, L), 2 * l) << "slack ratio " << slack_ratio;
     EXPECT_NEAR(x.col(n / 2).x(), 0.5 * rho, 1e-9);  // symmetric
     // A warm start from its own solution converges at once.
-    const CatenaryResult again = placeHangingSpan(x, 0, n, a, b, l, g, C);
+    const CatenaryResult again = placeHangingSpan(x, 1, n - 1, a, b, l, l, l, g, C);
     EXPECT_LE(again.iterations, 1);
   }
 }
@@ -135,14 +145,17 @@ TEST(PlaceHangingSpan, InclinedVerticalAndWeightlessSpans) {
   const int n = 20;
   for (const Mat3& R : frames()) {
     const Vec3 g = R * Vec3(0, 0, -9.81);
-    for (const Vec3& chord : {Vec3(10e-3, 0, 5e-3), Vec3(0, 0, -12e-3), Vec3(3e-3, 1e-3, 0)}) {
+    for (const Vec3& chord : {Vec3(10e-3, 0, 5e-3), Vec3(0, 0, -12e-3), Vec3(3e-3, 1e-3, 0), Vec3(0.5e-3, 0, 0)}) {
       for (const Vec3& gravity : {g, Vec3(Vec3::Zero())}) {
         Points3 x(3, n + 1);
         for (int i = 0; i <= n; ++i) x.col(i) = Vec3(0, 1e-4 * std::sin(0.3 * i), 0);
         Vec3 C = Vec3::Zero();
         const Vec3 a = R * Vec3(0.01, 0, 0), b = a + R * chord;
-        const CatenaryResult r = placeHangingSpan(x, 0, n, a, b, l, gravity, C);
-        EXPECT_LE(worstLinkError(x, 0, n, l), 1e-16);
+        // Partial first and last links, as when the span runs between two holes.
+        x.col(0) = a;
+        const CatenaryResult r = placeHangingSpan(x, 1, n - 1, a, b, 0.4 * l, l, 0.25 * l, gravity, C);
+        EXPECT_LE(worstLinkError(x, 1, n - 1, l), 1e-16);
+        EXPECT_NEAR((x.col(1) - a).norm(), 0.4 * l, 1e-16);
         EXPECT_LE(r.closure_error, 1e-10) << "converged " << r.converged;
         EXPECT_TRUE(x.allFinite());
       }

@@ -28,6 +28,10 @@ struct SutureDef {
   Vec3 gravity = Vec3(0.0, 0.0, -9.81);  // m/s^2, world frame
   // Time constant with which a free (unconstrained) tail turns to hang along gravity.
   double tail_relax_time = 0.05;  // s
+  // Fastest the thread slides through a puncture once friction gives (m/s): the
+  // massless thread would otherwise catch up with the needle in one step; a suture is
+  // drawn through tissue by hand at tens of mm/s.
+  double max_sliding_speed = 0.05;  // m/s
 };
 
 // Throws InputError naming the offending member ("SutureDef::link_count: ...").

@@ -6,10 +6,11 @@
 // Conventions: SI units, world frame W. Arc length s runs along the thread from the
 // needle end (node 0, s = 0) to the knot end (node N, s = L). Node i sits at s = i * l.
 // A puncture is a hole in the tissue at point p_W through which the thread passes at
-// arc length s; the rigid link containing s (link j = floor(s / l), nodes j and j + 1)
-// passes straight through the hole, so link lengths stay exact while s moves
-// continuously. Punctures are kept in order of increasing s: the newest (nearest the
-// needle) first, the knot-side one last.
+// arc length s, which moves continuously as the thread slides. The link containing s
+// (link j = floor(s / l)) passes through the hole and may bend there, as a thread does
+// in a hole: |x_j - p| = s - j l and |x_(j+1) - p| = (j + 1) l - s exactly. Every other
+// link is straight with length l. Punctures are kept in order of increasing s: the
+// newest (nearest the needle) first, the knot-side one last.
 #pragma once
 
 #include <sutura/core/types.hpp>
@@ -32,6 +33,7 @@ struct SutureModel {
   double sliding_threshold = 0.0;     // N
   double tension_rate = 0.0;          // N/s
   double tail_relax_time = 0.0;       // s
+  double max_sliding_speed = 0.0;     // m/s
   Vec3 gravity = Vec3::Zero();        // m/s^2
   // Thread between two punctures never gets shorter than this (3 links), so every span
   // has at least two links and can hang; addPuncture rejects holes closer than this.
@@ -48,7 +50,7 @@ struct Puncture {
   Vec3 point_W = Vec3::Zero();  // m, the hole (from the tissue attachment, each step)
   bool at_friction_limit = false;  // last solve: the grip reached the sliding threshold
   bool sliding = false;            // the thread moved through this hole in the last step
-  Vec3 catenary_W = Vec3::Zero();  // warm start of the span on this hole's needle side
+  Vec3 catenary_W = Vec3::Zero();  // warm start of the hanging span on this hole's needle side
 };
 
 struct SutureState {
@@ -70,9 +72,8 @@ struct SutureState {
   // Scratch, kept here only to avoid per-step allocation; not part of the physics.
   TensionProblem problem;
   TensionWorkspace workspace;
-  std::vector<int> hole_link;       // per puncture: j
-  std::vector<double> hole_frac;    // per puncture: (s - j l) / l
-  std::vector<Vec3> hole_tangent_W; // per puncture: unit direction of link j (toward the tail)
+  std::vector<int> hole_link;        // per puncture: j = floor(s / l), the link through the hole
+  std::vector<Vec3> hole_tangent_W;  // per puncture: unit tangent of the thread in the hole, toward the tail
 };
 
 // A straight thread starting at the needle point and running along `direction_W`.
@@ -106,8 +107,8 @@ void step(const SutureModel& model, SutureState& state, const SutureInput& input
 Vec3 feedbackForce(const SutureState& state);
 
 struct RenderData {
-  Points3 polyline_W;                // the nodes, m
-  std::vector<double> link_tension;  // per link, N
+  Points3 polyline_W;                   // nodes and holes in order of arc length, m
+  std::vector<double> segment_tension;  // per polyline segment, N
 };
 void renderData(const SutureModel& model, const SutureState& state, RenderData& out);
 
