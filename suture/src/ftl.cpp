@@ -103,7 +103,7 @@ double placeStraightSpan(Points3& x_W, int first, int count, const Vec3& p_a_W, 
   const Vec3 r = p_b_W - p_a_W;
   const double rho = r.norm();
   const Vec3 e = unitOr(r, Vec3::UnitX());
-  std::vector<double> len;
+  thread_local std::vector<double> len;
   segmentLengths(count, first_length, link_length, last_length, len);
   double length = 0.0;
   for (double v : len) length += v;
@@ -126,12 +126,13 @@ CatenaryResult placeHangingSpan(Points3& x_W, int first, int count, const Vec3& 
   const Vec3 r = p_b_W - p_a_W;
   const double rho = r.norm();
   const int segs = count + 1;
-  std::vector<double> len;
+  // Per-thread scratch: the step makes no allocation once these have grown.
+  thread_local std::vector<double> len, W;
   segmentLengths(count, first_length, link_length, last_length, len);
   double length = 0.0;
   for (double v : len) length += v;
   // W_i: weight of the nodes before segment i, in units of one link's weight.
-  std::vector<double> W(segs, 0.0);
+  W.assign(segs, 0.0);
   for (int i = 1; i < segs; ++i) W[i] = W[i - 1] + 0.5 * (len[i - 1] + len[i]) / link_length;
   const Vec3 e = unitOr(r, Vec3::UnitX());
 

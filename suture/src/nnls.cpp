@@ -122,6 +122,7 @@ NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::
     }
   }
 done:
+  // Directly, not through the Gram matrix, which would cancel a small residual away.
   result.residual = (A * x - b).norm();
   return result;
 }

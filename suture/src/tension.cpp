@@ -41,7 +41,8 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
       ws.column_kind.push_back(kSpan);
       ws.column_index.push_back(k);
     }
-  std::vector<double> limit(nodes, 0.0);
+  std::vector<double>& limit = ws.limit;
+  limit.assign(nodes, 0.0);
   for (int c = 1; c < nodes; ++c) {
     if (c == m && p.knot_seated) {
       ws.column_kind.push_back(kKnot);
@@ -96,23 +97,20 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
   // Outer active set on the friction upper bounds: a hole whose grip would exceed its
   // limit slips, so its friction is fixed at the limit (kinetic = static threshold) and
   // the rest is solved again. Each pass fixes at least one more column.
-  Eigen::VectorXd full = Eigen::VectorXd::Zero(cols);
+  Eigen::VectorXd& full = ws.full;
+  full.setZero(cols);
+  std::vector<int>& free_cols = ws.free_cols;
   for (int pass = 0; pass <= cols; ++pass) {
-    Eigen::MatrixXd Af(rows, cols);
-    Eigen::VectorXd bf = ws.b;
-    int nf = 0;
-    std::vector<int> free_cols;
-    free_cols.reserve(cols);
+    ws.b_free = ws.b;
+    free_cols.clear();
     for (int j = 0; j < cols; ++j) {
-      if (ws.fixed[j]) {
-        bf -= ws.A.col(j) * limit[ws.column_index[j]];
-      } else {
-        Af.col(nf++) = ws.A.col(j);
-        free_cols.push_back(j);
-      }
+      if (ws.fixed[j]) ws.b_free -= ws.A.col(j) * limit[ws.column_index[j]];
+      else free_cols.push_back(j);
     }
-    Af.conservativeResize(rows, nf);
-    const NnlsResult r = solveNnls(Af, bf, ws.x, ws.nnls);
+    const int nf = static_cast<int>(free_cols.size());
+    ws.A_free.resize(rows, nf);
+    for (int q = 0; q < nf; ++q) ws.A_free.col(q) = ws.A.col(free_cols[q]);
+    const NnlsResult r = solveNnls(ws.A_free, ws.b_free, ws.x, ws.nnls);
     s.iterations += r.iterations;
     s.converged = s.converged && r.converged;
     for (int j = 0; j < cols; ++j) full[j] = ws.fixed[j] ? limit[ws.column_index[j]] : 0.0;

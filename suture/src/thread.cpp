@@ -124,7 +124,7 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
       throw InputError("SutureInput::puncture_forces_W", "force " + std::to_string(c) + " is not finite");
   }
 
-  const Points3 x_before = st.x_W;  // roll-back target if anything turns non-finite
+  st.x_backup_W = st.x_W;  // roll-back target if anything turns non-finite
   const double l = model.link_length;
   const int N = model.link_count;
   auto& P = st.punctures;
@@ -136,7 +136,8 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
     for (int c = 0; c < m; ++c) P[c].point_W = in.puncture_points_W[c];
   st.hole_link.resize(m);
   for (int c = 0; c < m; ++c) st.hole_link[c] = std::min(static_cast<int>(std::floor(P[c].s / l)), N - 1);
-  const std::vector<int> link_before = st.hole_link;
+  std::vector<int>& link_before = st.link_before;
+  link_before = st.hole_link;
 
   // Signed distance by which the needle point lies beyond the thread's reach (the
   // thread between the needle and the first hole); negative: that span has slack.
@@ -148,9 +149,16 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   // thread behind the first hole can give: slack in spans, passed on through holes
   // that are also at their friction limit, and the free tail up to the knot.
   bool slid = false;
-  for (Puncture& p : P) p.sliding = false;
+  st.was_sliding.resize(m);
+  for (int c = 0; c < m; ++c) {
+    st.was_sliding[c] = P[c].sliding;
+    P[c].sliding = false;
+  }
   if (m > 0 && overreach() > 0.0 && P[0].at_friction_limit) {
-    std::vector<double> slack(m, 0.0), supply(m, 0.0);
+    std::vector<double>& slack = st.slack;
+    std::vector<double>& supply = st.supply;
+    slack.assign(m, 0.0);
+    supply.assign(m, 0.0);
     for (int c = 0; c + 1 < m; ++c) {
       const double thread = P[c + 1].s - P[c].s;
       slack[c] = std::clamp(thread - (P[c + 1].point_W - P[c].point_W).norm(), 0.0,
@@ -195,8 +203,10 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
 
   // --- Stage 4: placement. Taut spans straight, slack spans hanging, the free tail
   // following its hole (FTL) and turning to hang.
-  std::vector<char> span_taut(m, 1);
-  std::vector<Vec3> span_dir(m, Vec3::UnitX());
+  std::vector<char>& span_taut = st.problem.span_taut;
+  std::vector<Vec3>& span_dir = st.problem.span_direction_W;
+  span_taut.assign(m, 1);
+  span_dir.assign(m, Vec3::UnitX());
   Vec3 x0 = in.needle_point_W;
   if (m > 0 && reach > 0.0) x0 = P[0].point_W + P[0].s * unitOr(in.needle_point_W - P[0].point_W, Vec3::UnitX());
   Vec3 tail_start = x0;
@@ -258,8 +268,6 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
 
   // --- Stage 5: tension (Algorithm 1).
   TensionProblem& pr = st.problem;
-  pr.span_direction_W = span_dir;
-  pr.span_taut = span_taut;
   pr.external_force_W.assign(m + 1, Vec3::Zero());
   pr.hole_tangent_W.assign(m + 1, Vec3::Zero());
   pr.sliding_threshold.assign(m + 1, model.sliding_threshold);
@@ -277,11 +285,12 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   for (int c = 0; c < m; ++c) P[c].at_friction_limit = st.tension.at_friction_limit[c + 1];
 
   // --- Stage 6: events, and the never-NaN guarantee.
+  // kSliding marks the start of sliding through a hole, not every step of it.
   for (int c = 0; c < m; ++c)
-    if (P[c].sliding)
-      events.push_back(makeEvent(st.time, EventKind::kSliding, P[c], st.tension.load_W[c + 1], "s = " + str(P[c].s)));
+    if (P[c].sliding && !st.was_sliding[c])
+      events.push_back(makeEvent(st.time, EventKind::kSliding, P[c], st.tension.load_W[c + 1], "started sliding"));
   if (!st.x_W.allFinite() || !std::isfinite(st.tension.residual)) {
-    st.x_W = x_before;
+    st.x_W = st.x_backup_W;
     st.pull = 0.0;
     Event e;
     e.time = st.time;

@@ -52,6 +52,10 @@ struct TensionWorkspace {
   Eigen::VectorXd b, x;
   std::vector<int> column_kind, column_index;  // 0: span tension, 1: hole friction, 2: knot
   std::vector<char> fixed;                     // friction column held at its limit
+  std::vector<int> free_cols;
+  std::vector<double> limit;
+  Eigen::MatrixXd A_free;
+  Eigen::VectorXd b_free, full;
   NnlsWorkspace nnls;
 };
 

@@ -74,6 +74,10 @@ struct SutureState {
   TensionWorkspace workspace;
   std::vector<int> hole_link;        // per puncture: j = floor(s / l), the link through the hole
   std::vector<Vec3> hole_tangent_W;  // per puncture: unit tangent of the thread in the hole, toward the tail
+  Points3 x_backup_W;
+  std::vector<int> link_before;
+  std::vector<double> slack, supply;
+  std::vector<char> was_sliding;
 };
 
 // A straight thread starting at the needle point and running along `direction_W`.
