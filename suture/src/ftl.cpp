@@ -23,35 +23,22 @@ Vec3 unitOr(const Vec3& v, const Vec3& fallback) {
 }  // namespace
 
 void followTheLeader(Points3& x_W, int first, int count, const Vec3& p_start_W, double first_length,
-                     double link_length) {
+                     double link_length, const Vec3& down_W, double beta) {
   // When a node sits exactly on its predecessor there is no old position to aim at:
   // keep the previous direction so a coincident node never produces a NaN.
   Vec3 fallback = count > 1 ? unitOr(x_W.col(first + 1) - x_W.col(first), Vec3::UnitX()) : Vec3::UnitX();
   Vec3 prev = p_start_W;
   for (int k = 0; k < count; ++k) {
     const int i = first + k;
-    const Vec3 d = unitOr(x_W.col(i) - prev, fallback);
+    Vec3 d = unitOr(x_W.col(i) - prev, fallback);
     fallback = d;
+    if (beta > 0.0) {
+      const Vec3 mixed = (1.0 - beta) * d + beta * down_W;
+      // A link pointing straight up with beta = 1/2 cancels: turn it sideways instead.
+      d = mixed.norm() > 1e-12 ? Vec3(mixed.normalized()) : anyPerpendicular(down_W);
+    }
     x_W.col(i) = prev + (k == 0 ? first_length : link_length) * d;
     prev = x_W.col(i);
-  }
-}
-
-void relaxTowardGravity(Points3& x_W, int first, int count, const Vec3& p_start_W, double first_length,
-                        double link_length, const Vec3& down_W, double beta) {
-  // Directions are read from the old chain (start point already at its new place), so
-  // the tail keeps its shape while it turns.
-  Vec3 prev_old = p_start_W, prev_new = p_start_W;
-  for (int k = 0; k < count; ++k) {
-    const int i = first + k;
-    const Vec3 old_i = x_W.col(i);
-    const Vec3 d = unitOr(old_i - prev_old, down_W);
-    const Vec3 mixed = (1.0 - beta) * d + beta * down_W;
-    // A link pointing straight up with beta = 1/2 cancels: turn it sideways instead.
-    const Vec3 u = mixed.norm() > 1e-12 ? Vec3(mixed.normalized()) : anyPerpendicular(down_W);
-    prev_old = old_i;
-    x_W.col(i) = prev_new + (k == 0 ? first_length : link_length) * u;
-    prev_new = x_W.col(i);
   }
 }
 

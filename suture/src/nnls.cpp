@@ -56,8 +56,20 @@ NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::
     return result;
   }
   if (max_iterations < 0) max_iterations = 3 * n + 10;
-  ws.gram.noalias() = A.transpose() * A;
-  ws.atb.noalias() = A.transpose() * b;
+  // Hand loops: for these few-by-few matrices Eigen's blocked GEMM costs more than it saves.
+  const int rows = static_cast<int>(A.rows());
+  ws.gram.resize(n, n);
+  ws.atb.resize(n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j <= i; ++j) {
+      double s = 0.0;
+      for (int r = 0; r < rows; ++r) s += A(r, i) * A(r, j);
+      ws.gram(i, j) = ws.gram(j, i) = s;
+    }
+    double s = 0.0;
+    for (int r = 0; r < rows; ++r) s += A(r, i) * b[r];
+    ws.atb[i] = s;
+  }
   ws.w.resize(n);
   ws.z.resize(n);
   ws.chol.resize(n, n);
@@ -69,7 +81,11 @@ NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::
 
   while (true) {
     // Dual w = A^T b - A^T A x: the steepest-descent direction of the objective.
-    ws.w = ws.atb - ws.gram * x;
+    for (int i = 0; i < n; ++i) {
+      double s = ws.atb[i];
+      for (int j = 0; j < n; ++j) s -= ws.gram(i, j) * x[j];
+      ws.w[i] = s;
+    }
     int best = -1;
     double best_w = tol;
     for (int j = 0; j < n; ++j)
@@ -123,7 +139,13 @@ NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::
   }
 done:
   // Directly, not through the Gram matrix, which would cancel a small residual away.
-  result.residual = (A * x - b).norm();
+  double r2 = 0.0;
+  for (int r = 0; r < rows; ++r) {
+    double s = -b[r];
+    for (int j = 0; j < n; ++j) s += A(r, j) * x[j];
+    r2 += s * s;
+  }
+  result.residual = std::sqrt(r2);
   return result;
 }
 

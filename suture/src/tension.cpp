@@ -129,7 +129,13 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
     if (!newly_fixed) break;
   }
 
-  s.residual = (ws.A.topRows(balance_rows) * full - ws.b.head(balance_rows)).norm();
+  double r2 = 0.0;
+  for (int r = 0; r < balance_rows; ++r) {
+    double v = -ws.b[r];
+    for (int j = 0; j < cols; ++j) v += ws.A(r, j) * full[j];
+    r2 += v * v;
+  }
+  s.residual = std::sqrt(r2);
   for (int j = 0; j < cols; ++j) {
     const int i = ws.column_index[j];
     switch (ws.column_kind[j]) {

@@ -239,11 +239,10 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   }
   {
     const SpanNodes tail = spanNodes(model, tail_arc, model.total_length);
-    followTheLeader(st.x_W, tail.first, tail.count, tail_start, tail.first_length, l);
     const double g = model.gravity.norm();
-    if (g > 0.0)
-      relaxTowardGravity(st.x_W, tail.first, tail.count, tail_start, tail.first_length, l, model.gravity / g,
-                         1.0 - std::exp(-in.dt / model.tail_relax_time));
+    followTheLeader(st.x_W, tail.first, tail.count, tail_start, tail.first_length, l,
+                    g > 0.0 ? Vec3(model.gravity / g) : Vec3::Zero(),
+                    g > 0.0 ? 1.0 - std::exp(-in.dt / model.tail_relax_time) : 0.0);
   }
   if (st.max_constraint_error > 1e-9 * model.total_length) ++st.warning_count;
 

@@ -75,14 +75,14 @@ TEST(FollowTheLeader, DraggedLinkFollowsTheTractrixToFirstOrder) {
   }
 }
 
-TEST(RelaxTowardGravity, KeepsLinkLengthsAndHangsAfterManySteps) {
+TEST(FollowTheLeader, WithGravityBiasKeepsLinkLengthsAndHangs) {
   const double l = 1e-3;
   const int n = 30;
   Points3 x(3, n + 1);
   for (int i = 0; i <= n; ++i) x.col(i) = Vec3(i * l, 0.0, 0.0);
   const Vec3 down(0, 0, -1);
   for (int k = 0; k < 400; ++k) {
-    relaxTowardGravity(x, 1, n, x.col(0), l, l, down, 1.0 - std::exp(-1e-3 / 0.05));
+    followTheLeader(x, 1, n, x.col(0), l, l, down, 1.0 - std::exp(-1e-3 / 0.05));
     ASSERT_LE(worstLinkError(x, 0, n, l), 1e-15);
   }
   EXPECT_NEAR(x.col(n).z(), -n * l, 1e-6);  // hangs straight down from node 0

@@ -15,14 +15,11 @@ namespace sutura::suture {
 // predecessor toward its own old position, at its arc length from the predecessor. A
 // chain pulled along its own axis translates exactly; a dragged link traces a tractrix
 // to first order in the step.
+// With beta > 0 each new link direction is also turned toward `down_W` by that fraction
+// of the way: how a free tail comes to hang along gravity. beta = 1 - exp(-dt / tau)
+// makes the hanging independent of the step; beta = 0 is plain FTL.
 void followTheLeader(Points3& x_W, int first, int count, const Vec3& p_start_W, double first_length,
-                     double link_length);
-
-// Turns each link of a free chain toward `down_W` by the fraction `beta` in (0, 1] of
-// the way, keeping arc lengths: how a free tail comes to hang along gravity
-// (beta = 1 - exp(-dt / relax_time) makes it independent of the step).
-void relaxTowardGravity(Points3& x_W, int first, int count, const Vec3& p_start_W, double first_length,
-                        double link_length, const Vec3& down_W, double beta);
+                     double link_length, const Vec3& down_W = Vec3::Zero(), double beta = 0.0);
 
 // A taut span: the chain on the straight line from p_a toward p_b. It ends on p_b
 // (after `last_length` more) when |p_b - p_a| equals the chain's length; if asked for
