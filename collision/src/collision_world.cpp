@@ -1,0 +1,604 @@
+#include <sutura/collision/collision_world.hpp>
+
+#include <sutura/collision/box_triangle.hpp>
+#include <sutura/collision/capsule_triangle.hpp>
+#include <sutura/collision/sphere_triangle.hpp>
+
+#include "checks.hpp"
+#include "detail_patches.hpp"
+
+#include <fcl/math/bv/utility.h>
+#include <fcl/geometry/bvh/BVH_model.h>
+#include <fcl/math/bv/AABB.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <string>
+
+namespace sutura::collision {
+
+void validate(const CollisionWorldDef& def) {
+  if (def.triangles_per_patch < 1) {
+    throw InputError("CollisionWorldDef::triangles_per_patch",
+                     "must be >= 1, got " + std::to_string(def.triangles_per_patch));
+  }
+  if (!std::isfinite(def.margin) || def.margin < 0.0) {
+    std::ostringstream s;
+    s << "must be finite and >= 0 m, got " << def.margin;
+    throw InputError("CollisionWorldDef::margin", s.str());
+  }
+  validate(BroadPhaseDef{def.broad_phase_slack});
+}
+
+ToolShape linearSweep(int tool_feature, const Shape& start_W, const Shape& end_W) {
+  return {tool_feature, end_W, sweptBounds(start_W, end_W)};
+}
+
+ToolShape rigidSweep(int tool_feature, const Shape& shape_T, const Pose& X_WT0, const Pose& X_WT1) {
+  ToolShape out;
+  out.tool_feature = tool_feature;
+  out.swept_W = sweptBounds(shape_T, X_WT0, X_WT1);
+  out.shape_W = std::visit(
+      [&](const auto& s) -> Shape {
+        using S = std::decay_t<decltype(s)>;
+        if constexpr (std::is_same_v<S, Sphere>) {
+          return Sphere{X_WT1.apply(s.p_WC), s.radius};
+        } else if constexpr (std::is_same_v<S, Capsule>) {
+          return Capsule{X_WT1.apply(s.p_WA), X_WT1.apply(s.p_WB), s.radius};
+        } else {
+          Box b = s;
+          b.X_WB = X_WT1 * s.X_WB;
+          return b;
+        }
+      },
+      shape_T);
+  return out;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+using Bvh = fcl::BVHModel<fcl::AABBd>;
+
+struct Patch {
+  std::vector<int> triangles;  // global ids, ascending
+  std::vector<int> vertices;   // global ids; position = the vertex's id in the FCL tree
+  std::unique_ptr<Bvh> bvh;    // over the patch's triangles in local vertex ids
+  std::uint64_t fitted_to = 0;  // positions revision the FCL tree was last fitted to
+  std::uint64_t revision = 0;   // bumped on each rebuild
+  ProxyId proxy;
+  bool alive = false;
+  Aabb bounds;
+};
+
+void checkShape(const Shape& shape, int i) {
+  const std::string where = "ToolShape[" + std::to_string(i) + "]";
+  try {
+    std::visit(
+        [](const auto& s) {
+          using S = std::decay_t<decltype(s)>;
+          if constexpr (std::is_same_v<S, Sphere>) {
+            detail::checkFinite(s.p_WC, "Sphere::p_WC");
+            detail::checkRadius(s.radius, "Sphere::radius");
+          } else if constexpr (std::is_same_v<S, Capsule>) {
+            detail::checkFinite(s.p_WA, "Capsule::p_WA");
+            detail::checkFinite(s.p_WB, "Capsule::p_WB");
+            detail::checkRadius(s.radius, "Capsule::radius");
+          } else {
+            detail::checkBox(s);
+          }
+        },
+        shape);
+  } catch (const InputError& e) {
+    throw InputError(where + "." + e.where(), e.what());
+  }
+}
+
+TriangleContact kernel(const Sphere& s, const TriangleGeom& t) { return sphereTriangle(s, t); }
+TriangleContact kernel(const Capsule& c, const TriangleGeom& t) { return capsuleTriangle(c, t); }
+TriangleContact kernel(const Box& b, const TriangleGeom& t) { return boxTriangle(b, t); }
+
+// The box's own separating axes (its three axes and the triangle's normal), checked
+// before the 0.9 us box kernel: a triangle separated from the box by more than the
+// margin along any axis is farther than the margin, so brute force would not report
+// it either. The 1e-12 m allowance keeps rounding from dropping a borderline one.
+struct BoxAxes {
+  Mat3 R = Mat3::Identity();
+  Vec3 c = Vec3::Zero(), h = Vec3::Zero();
+  double reach = 0.0;  // margin + allowance
+};
+bool boxSeparated(const BoxAxes& b, const Vec3& a, const Vec3& v1, const Vec3& v2) {
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 u = b.R.col(k);
+    const double d0 = u.dot(a - b.c), d1 = u.dot(v1 - b.c), d2 = u.dot(v2 - b.c);
+    const double lim = b.h[k] + b.reach;
+    if (std::min({d0, d1, d2}) > lim || std::max({d0, d1, d2}) < -lim) return true;
+  }
+  const Vec3 n = (v1 - a).cross(v2 - a);
+  const double len = n.norm();
+  if (!(len > 0.0)) return false;  // degenerate: let the kernel report it
+  const Vec3 nu = n / len;
+  const double r = b.h[0] * std::abs(nu.dot(b.R.col(0))) + b.h[1] * std::abs(nu.dot(b.R.col(1))) +
+                   b.h[2] * std::abs(nu.dot(b.R.col(2)));
+  return std::abs(nu.dot(b.c - a)) > r + b.reach;
+}
+
+}  // namespace
+
+struct CollisionWorld::Impl {
+  CollisionWorldDef def;
+  BroadPhase broad;
+  std::vector<Triangle> triangles;
+  Points3 p_WV;                 // positions at the last refit (the next step's start)
+  std::uint64_t positions_revision = 1;
+  std::vector<Patch> patches;
+  std::vector<int> patch_of;    // triangle -> patch
+  std::vector<ProxyId> tool_proxies;
+  // Scratch reused every step: no allocation in the steady state.
+  std::vector<double> motion2;
+  std::vector<fcl::Vector3d> local_points;
+  std::vector<int> stack;
+  std::vector<int> candidates;
+
+  explicit Impl(const CollisionWorldDef& d) : def(d), broad(BroadPhaseDef{d.broad_phase_slack}) {}
+
+  void checkPositions(const Points3& p, const char* what) const {
+    if (!p.allFinite()) {
+      for (int v = 0; v < p.cols(); ++v) {
+        if (!p.col(v).allFinite()) {
+          std::ostringstream s;
+          s.precision(17);
+          s << what << ": non-finite position (" << p.col(v).transpose() << ")";
+          throw InputError("vertex " + std::to_string(v), s.str());
+        }
+      }
+    }
+  }
+
+  static void checkTriangles(const std::vector<Triangle>& tris, int nv) {
+    for (int k = 0; k < static_cast<int>(tris.size()); ++k) {
+      for (int i : tris[k]) {
+        if (i < 0 || i >= nv) {
+          throw InputError("triangle " + std::to_string(k),
+                           "vertex index " + std::to_string(i) + " out of range [0, " + std::to_string(nv) + ")");
+        }
+      }
+    }
+  }
+
+  Aabb vertexBounds(const Patch& patch) const {
+    Aabb b{Vec3::Constant(std::numeric_limits<double>::infinity()),
+           Vec3::Constant(-std::numeric_limits<double>::infinity())};
+    for (int v : patch.vertices) {
+      b.lo = b.lo.cwiseMin(p_WV.col(v));
+      b.hi = b.hi.cwiseMax(p_WV.col(v));
+    }
+    return b;
+  }
+
+  // (Re)builds a patch's vertex list, FCL tree and box from its triangle list.
+  void rebuild(Patch& patch) {
+    std::vector<int>& vs = patch.vertices;
+    vs.clear();
+    for (int t : patch.triangles) vs.insert(vs.end(), triangles[t].begin(), triangles[t].end());
+    std::sort(vs.begin(), vs.end());
+    vs.erase(std::unique(vs.begin(), vs.end()), vs.end());
+    std::vector<fcl::Vector3d> points(vs.size());
+    for (std::size_t i = 0; i < vs.size(); ++i) points[i] = p_WV.col(vs[i]);
+    std::vector<fcl::Triangle> local;
+    local.reserve(patch.triangles.size());
+    for (int t : patch.triangles) {
+      int l[3];
+      for (int k = 0; k < 3; ++k) {
+        l[k] = static_cast<int>(std::lower_bound(vs.begin(), vs.end(), triangles[t][k]) - vs.begin());
+      }
+      local.emplace_back(l[0], l[1], l[2]);
+    }
+    patch.bvh = std::make_unique<Bvh>();
+    patch.bvh->beginModel(static_cast<int>(local.size()), static_cast<int>(points.size()));
+    patch.bvh->addSubModel(points, local);
+    patch.bvh->endModel();
+    patch.fitted_to = positions_revision;
+    ++patch.revision;
+    patch.bounds = vertexBounds(patch);
+    if (patch.alive) {
+      broad.moveProxy(patch.proxy, patch.bounds);
+    } else {
+      patch.proxy = broad.createProxy(ProxyKind::kPatch, patch.bounds, static_cast<int>(&patch - patches.data()));
+      patch.alive = true;
+    }
+  }
+
+  // Refits the FCL tree to the current positions (its structure stays). The replace
+  // API is used, not the update API: FCL's update keeps the previous frame and fits
+  // each leaf around both frames, and for a patch last touched many steps ago that
+  // "previous frame" would be stale, inflating every leaf by the whole drift.
+  void fit(Patch& patch) {
+    if (patch.fitted_to == positions_revision) return;
+    local_points.resize(patch.vertices.size());
+    for (std::size_t i = 0; i < patch.vertices.size(); ++i) local_points[i] = p_WV.col(patch.vertices[i]);
+    patch.bvh->beginReplaceModel();
+    patch.bvh->replaceSubModel(local_points);
+    patch.bvh->endReplaceModel(true, true);
+    patch.fitted_to = positions_revision;
+  }
+
+  void rebuildPatchOf() {
+    patch_of.assign(triangles.size(), -1);
+    for (int p = 0; p < static_cast<int>(patches.size()); ++p)
+      for (int t : patches[p].triangles) patch_of[t] = p;
+  }
+};
+
+CollisionWorld::CollisionWorld(const Points3& p_WV, const std::vector<Triangle>& triangles,
+                               const CollisionWorldDef& def) {
+  validate(def);
+  if (triangles.empty()) throw InputError("CollisionWorld", "empty mesh: no triangles");
+  impl_ = std::make_unique<Impl>(def);
+  impl_->checkPositions(p_WV, "CollisionWorld");
+  Impl::checkTriangles(triangles, static_cast<int>(p_WV.cols()));
+  impl_->triangles = triangles;
+  impl_->p_WV = p_WV;
+
+  std::vector<int> all(triangles.size());
+  for (int k = 0; k < static_cast<int>(all.size()); ++k) all[k] = k;
+  const std::vector<std::vector<int>> groups = detail::clusterTriangles(p_WV, triangles, all, def.triangles_per_patch);
+  impl_->patches.resize(groups.size());
+  for (std::size_t p = 0; p < groups.size(); ++p) {
+    impl_->patches[p].triangles = groups[p];
+    std::sort(impl_->patches[p].triangles.begin(), impl_->patches[p].triangles.end());
+    impl_->rebuild(impl_->patches[p]);
+  }
+  impl_->rebuildPatchOf();
+}
+
+CollisionWorld::~CollisionWorld() = default;
+CollisionWorld::CollisionWorld(CollisionWorld&&) noexcept = default;
+CollisionWorld& CollisionWorld::operator=(CollisionWorld&&) noexcept = default;
+
+void CollisionWorld::refit(const Points3& p_WV) {
+  Impl& w = *impl_;
+  if (p_WV.cols() != w.p_WV.cols()) {
+    throw InputError("p_WV", "has " + std::to_string(p_WV.cols()) + " vertices, the mesh " +
+                                 std::to_string(w.p_WV.cols()));
+  }
+  w.checkPositions(p_WV, "refit");
+  // One contiguous pass for the motion (vectorisable), then a gather per patch.
+  const int nv = static_cast<int>(p_WV.cols());
+  w.motion2.resize(nv);
+  const double* x = p_WV.data();
+  double* prev = w.p_WV.data();
+  for (int i = 0; i < nv; ++i) {
+    const double dx = x[3 * i] - prev[3 * i], dy = x[3 * i + 1] - prev[3 * i + 1], dz = x[3 * i + 2] - prev[3 * i + 2];
+    w.motion2[i] = dx * dx + dy * dy + dz * dz;
+  }
+  std::copy(x, x + 3 * nv, prev);
+  ++w.positions_revision;
+  for (Patch& patch : w.patches) {
+    if (!patch.alive) continue;
+    double lo0 = std::numeric_limits<double>::infinity(), lo1 = lo0, lo2 = lo0;
+    double hi0 = -lo0, hi1 = -lo0, hi2 = -lo0, m2 = 0.0;
+    for (int v : patch.vertices) {
+      const double* p = x + 3 * v;
+      lo0 = std::min(lo0, p[0]), hi0 = std::max(hi0, p[0]);
+      lo1 = std::min(lo1, p[1]), hi1 = std::max(hi1, p[1]);
+      lo2 = std::min(lo2, p[2]), hi2 = std::max(hi2, p[2]);
+      m2 = std::max(m2, w.motion2[v]);
+    }
+    // Fattened by the largest vertex motion: every vertex stayed within that distance
+    // of its end position during the step, so the box holds the patch throughout.
+    const double m = std::sqrt(m2);
+    patch.bounds.lo = Vec3(lo0 - m, lo1 - m, lo2 - m);
+    patch.bounds.hi = Vec3(hi0 + m, hi1 + m, hi2 + m);
+    w.broad.moveProxy(patch.proxy, patch.bounds);
+  }
+}
+
+void CollisionWorld::updateTools(std::span<const ToolShape> tools) {
+  Impl& w = *impl_;
+  for (int i = 0; i < static_cast<int>(tools.size()); ++i) {
+    checkShape(tools[i].shape_W, i);
+    const Aabb& s = tools[i].swept_W;
+    if (!s.isFinite() || (s.lo.array() > s.hi.array()).any()) {
+      throw InputError("ToolShape[" + std::to_string(i) + "].swept_W", "must be finite with lo <= hi");
+    }
+  }
+  while (w.tool_proxies.size() > tools.size()) {
+    w.broad.destroyProxy(w.tool_proxies.back());
+    w.tool_proxies.pop_back();
+  }
+  for (int i = 0; i < static_cast<int>(tools.size()); ++i) {
+    // The end shape is added to the sweep in case the caller's bound left it out, and
+    // the margin so that a triangle within the margin of the end shape always pairs.
+    const Aabb b = tools[i].swept_W.merged(boundsOf(tools[i].shape_W)).inflated(w.def.margin);
+    if (i < static_cast<int>(w.tool_proxies.size())) {
+      w.broad.moveProxy(w.tool_proxies[i], b);
+    } else {
+      w.tool_proxies.push_back(w.broad.createProxy(ProxyKind::kTool, b, i));
+    }
+  }
+}
+
+void CollisionWorld::findPairs(std::vector<ProxyPair>& pairs) { impl_->broad.findPairs(pairs); }
+
+void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::vector<ProxyPair>& pairs,
+                                 CollisionOutput& out) {
+  Impl& w = *impl_;
+  CollisionProfile& prof = out.profile;
+  out.contacts.clear();
+  prof.pairs = static_cast<int>(pairs.size());
+  prof.pair_triangles = prof.patches_refit = prof.cull_candidates = prof.kernel_calls = prof.contacts =
+      prof.touching = 0;
+  prof.cull_s = prof.kernel_s = 0.0;
+  const double margin = w.def.margin;
+  std::size_t k = 0;
+  while (k < pairs.size()) {
+    const int tool = pairs[k].tool;
+    if (tool < 0 || tool >= static_cast<int>(tools.size())) {
+      throw std::logic_error("CollisionWorld::narrowPhase: pair names tool " + std::to_string(tool) +
+                             " but only " + std::to_string(tools.size()) + " were given");
+    }
+    const Clock::time_point t0 = Clock::now();
+    const Shape& shape = tools[tool].shape_W;
+    // The same query box as findContacts, so the candidates are the same triangles.
+    Aabb q = boundsOf(shape);
+    q.lo.array() -= margin;
+    q.hi.array() += margin;
+    const fcl::AABBd query(q.lo, q.hi);
+    w.candidates.clear();
+    for (; k < pairs.size() && pairs[k].tool == tool; ++k) {
+      Patch& patch = w.patches[pairs[k].patch];
+      prof.pair_triangles += static_cast<int>(patch.triangles.size());
+      if (patch.fitted_to != w.positions_revision) ++prof.patches_refit;
+      w.fit(patch);
+      // Our own descent over FCL's tree: FCL's collide() would run its own
+      // mesh-shape narrow phase (libccd, no margin); we only want the culled leaves.
+      const Bvh& bvh = *patch.bvh;
+      w.stack.clear();
+      w.stack.push_back(0);
+      while (!w.stack.empty()) {
+        const int id = w.stack.back();
+        w.stack.pop_back();
+        const fcl::BVNode<fcl::AABBd>& node = bvh.getBV(id);
+        if (!node.bv.overlap(query)) continue;
+        if (node.isLeaf()) {
+          w.candidates.push_back(patch.triangles[node.primitiveId()]);
+        } else {
+          w.stack.push_back(node.rightChild());
+          w.stack.push_back(node.leftChild());
+        }
+      }
+    }
+    std::sort(w.candidates.begin(), w.candidates.end());
+    prof.cull_candidates += static_cast<int>(w.candidates.size());
+    const Clock::time_point t1 = Clock::now();
+
+    const bool is_box = std::holds_alternative<Box>(shape);
+    BoxAxes axes;
+    if (is_box) {
+      const Box& b = std::get<Box>(shape);
+      axes = {b.X_WB.R_WT.normalized().toRotationMatrix(), b.X_WB.p_WT, b.half_extents, margin + 1e-12};
+    }
+    for (int t : w.candidates) {
+      const Triangle& tri = w.triangles[t];
+      const TriangleGeom geom{w.p_WV.col(tri[0]), w.p_WV.col(tri[1]), w.p_WV.col(tri[2])};
+      if (is_box && boxSeparated(axes, geom.p_WA, geom.p_WB, geom.p_WC)) continue;
+      ++prof.kernel_calls;
+      TriangleContact c;
+      try {
+        c = std::visit([&](const auto& s) { return kernel(s, geom); }, shape);
+      } catch (const InputError& e) {
+        if (e.where().rfind("TriangleGeom", 0) == 0) throw InputError("triangle " + std::to_string(t), e.what());
+        throw;
+      }
+      if (c.signed_distance > margin) continue;
+      Contact o;
+      o.id = static_cast<int>(out.contacts.size());
+      o.tool_feature = tools[tool].tool_feature;
+      o.triangle = t;
+      o.barycentric = c.barycentric;
+      o.point_W = c.p_WT;
+      o.point_shape_W = c.p_WS;
+      o.normal_W = c.normal_W;
+      o.depth = c.depth();
+      o.region = c.region;
+      o.side = c.side;
+      out.contacts.push_back(o);
+      if (c.signed_distance <= 0.0) ++prof.touching;
+    }
+    const Clock::time_point t2 = Clock::now();
+    prof.cull_s += seconds(t0, t1);
+    prof.kernel_s += seconds(t1, t2);
+  }
+  prof.contacts = static_cast<int>(out.contacts.size());
+}
+
+void CollisionWorld::step(const Points3& p_WV, std::span<const ToolShape> tools, CollisionOutput& out) {
+  const Clock::time_point t0 = Clock::now();
+  refit(p_WV);
+  const Clock::time_point t1 = Clock::now();
+  updateTools(tools);
+  findPairs(out.pairs);
+  const Clock::time_point t2 = Clock::now();
+  narrowPhase(tools, out.pairs, out);
+  out.profile.refit_s = seconds(t0, t1);
+  out.profile.broad_phase_s = seconds(t1, t2);
+}
+
+RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3& p_WV,
+                                       const std::vector<Triangle>& triangles) {
+  Impl& w = *impl_;
+  const int old_nv = static_cast<int>(w.p_WV.cols());
+  const int old_nt = static_cast<int>(w.triangles.size());
+  const int nv = static_cast<int>(p_WV.cols());
+  const int nt = static_cast<int>(triangles.size());
+  // All checks come before any change, so a bad table leaves the world as it was.
+  if (static_cast<int>(remap.vertex_new_of_old.size()) != old_nv) {
+    throw InputError("TopologyRemap::vertex_new_of_old", "has " + std::to_string(remap.vertex_new_of_old.size()) +
+                                                             " entries, the mesh had " + std::to_string(old_nv) +
+                                                             " vertices");
+  }
+  if (static_cast<int>(remap.triangle_new_of_old.size()) != old_nt) {
+    throw InputError("TopologyRemap::triangle_new_of_old",
+                     "has " + std::to_string(remap.triangle_new_of_old.size()) + " entries, the mesh had " +
+                         std::to_string(old_nt) + " triangles");
+  }
+  if (nt == 0) throw InputError("CollisionWorld", "empty mesh: no triangles");
+  w.checkPositions(p_WV, "applyRemap");
+  Impl::checkTriangles(triangles, nv);
+  for (int v = 0; v < old_nv; ++v) {
+    const int n = remap.vertex_new_of_old[v];
+    if (n < -1 || n >= nv) {
+      throw InputError("TopologyRemap::vertex_new_of_old", "vertex " + std::to_string(v) + " maps to " +
+                                                               std::to_string(n) + ", outside [-1, " +
+                                                               std::to_string(nv) + ")");
+    }
+  }
+  std::vector<char> changed(nt, 0), image(nt, 0);
+  for (int t : remap.changed_triangles) {
+    if (t < 0 || t >= nt) {
+      throw InputError("TopologyRemap::changed_triangles", "triangle " + std::to_string(t) + " outside [0, " +
+                                                               std::to_string(nt) + ")");
+    }
+    changed[t] = 1;
+  }
+  for (int t = 0; t < old_nt; ++t) {
+    const int n = remap.triangle_new_of_old[t];
+    if (n == -1) continue;
+    if (n < -1 || n >= nt || image[n]) {
+      throw InputError("TopologyRemap::triangle_new_of_old",
+                       "triangle " + std::to_string(t) + " maps to " + std::to_string(n) +
+                           (n >= 0 && n < nt ? " (already the image of another)" : " (out of range)"));
+    }
+    image[n] = 1;
+    if (changed[n]) continue;
+    // An unlisted triangle keeps its patch and its FCL tree untouched, so it must be
+    // exactly the old one renumbered; anything else would leave a stale tree behind.
+    const Triangle& o = w.triangles[t];
+    for (int c = 0; c < 3; ++c) {
+      if (remap.vertex_new_of_old[o[c]] != triangles[n][c]) {
+        throw InputError("TopologyRemap", "triangle " + std::to_string(n) + " (old " + std::to_string(t) +
+                                              ") differs from its mapped old vertices but is not in changed_triangles");
+      }
+    }
+  }
+  for (int t = 0; t < nt; ++t) {
+    if (!image[t] && !changed[t]) {
+      throw InputError("TopologyRemap::changed_triangles",
+                       "triangle " + std::to_string(t) + " is new but not listed as changed");
+    }
+  }
+
+  // Which patches are touched: they lost a triangle or hold one that changed.
+  const int np = static_cast<int>(w.patches.size());
+  std::vector<char> affected(np, 0);
+  for (int p = 0; p < np; ++p) {
+    for (int t : w.patches[p].triangles) {
+      const int n = remap.triangle_new_of_old[t];
+      if (n == -1 || changed[n]) {
+        affected[p] = 1;
+        break;
+      }
+    }
+  }
+  w.triangles = triangles;
+  w.p_WV = p_WV;
+  ++w.positions_revision;  // every FCL tree refits before its next query
+
+  // Renumber every patch; unaffected ones keep their tree (local ids are unchanged).
+  for (int p = 0; p < np; ++p) {
+    Patch& patch = w.patches[p];
+    std::vector<int> kept;
+    kept.reserve(patch.triangles.size());
+    for (int t : patch.triangles) {
+      const int n = remap.triangle_new_of_old[t];
+      if (n != -1) kept.push_back(n);
+    }
+    std::sort(kept.begin(), kept.end());
+    patch.triangles = std::move(kept);
+    if (!affected[p]) {
+      for (int& v : patch.vertices) v = remap.vertex_new_of_old[v];
+    }
+  }
+  // New triangles (images of none) go to the nearest affected patch: a cut's new
+  // triangles lie where it removed or changed old ones.
+  std::vector<int> fresh;
+  for (int t = 0; t < nt; ++t)
+    if (!image[t]) fresh.push_back(t);
+  for (int t : fresh) {
+    const Vec3 c = (p_WV.col(triangles[t][0]) + p_WV.col(triangles[t][1]) + p_WV.col(triangles[t][2])) / 3.0;
+    int best = -1;
+    double best_d = std::numeric_limits<double>::infinity();
+    for (int pass = 0; pass < 2 && best < 0; ++pass) {
+      for (int p = 0; p < np; ++p) {
+        if (!w.patches[p].alive || (pass == 0 && !affected[p])) continue;
+        const Aabb& b = w.patches[p].bounds;
+        const double d = (c - c.cwiseMax(b.lo).cwiseMin(b.hi)).squaredNorm();
+        if (d < best_d) best_d = d, best = p;
+      }
+    }
+    if (best < 0) best = 0;
+    affected[best] = 1;
+    w.patches[best].triangles.push_back(t);
+  }
+
+  RemapResult result;
+  for (int p = 0; p < np; ++p) {
+    if (!affected[p]) continue;
+    Patch& patch = w.patches[p];
+    std::sort(patch.triangles.begin(), patch.triangles.end());
+    if (patch.triangles.empty()) {
+      if (patch.alive) w.broad.destroyProxy(patch.proxy);
+      patch.alive = false;
+      patch.vertices.clear();
+      patch.bvh.reset();
+      ++patch.revision;
+      result.emptied_patches.push_back(p);
+      continue;
+    }
+    if (static_cast<int>(patch.triangles.size()) > 2 * w.def.triangles_per_patch) {
+      // Re-cluster an over-full patch; the first group keeps its id.
+      std::vector<std::vector<int>> groups =
+          detail::clusterTriangles(p_WV, triangles, patch.triangles, w.def.triangles_per_patch);
+      for (std::size_t g = 1; g < groups.size(); ++g) {
+        w.patches.emplace_back();
+        w.patches.back().triangles = std::move(groups[g]);
+        std::sort(w.patches.back().triangles.begin(), w.patches.back().triangles.end());
+        result.created_patches.push_back(static_cast<int>(w.patches.size()) - 1);
+      }
+      std::sort(groups[0].begin(), groups[0].end());
+      w.patches[p].triangles = std::move(groups[0]);
+    }
+    w.rebuild(w.patches[p]);
+    result.rebuilt_patches.push_back(p);
+  }
+  for (int p : result.created_patches) {
+    w.rebuild(w.patches[p]);
+    result.rebuilt_patches.push_back(p);
+  }
+  // Every live box is refreshed from the new positions (one pass over the vertices):
+  // a cut may move vertices of triangles it did not re-index, and the world must be
+  // consistent before the next refit.
+  for (Patch& patch : w.patches) {
+    if (!patch.alive) continue;
+    patch.bounds = w.vertexBounds(patch);
+    w.broad.moveProxy(patch.proxy, patch.bounds);
+  }
+  w.rebuildPatchOf();
+  return result;
+}
+
+int CollisionWorld::patchCount() const { return static_cast<int>(impl_->patches.size()); }
+int CollisionWorld::patchOf(int triangle) const { return impl_->patch_of.at(triangle); }
+const std::vector<int>& CollisionWorld::patchTriangles(int patch) const { return impl_->patches.at(patch).triangles; }
+const Aabb& CollisionWorld::patchBounds(int patch) const { return impl_->patches.at(patch).bounds; }
+std::uint64_t CollisionWorld::patchRevision(int patch) const { return impl_->patches.at(patch).revision; }
+int CollisionWorld::triangleCount() const { return static_cast<int>(impl_->triangles.size()); }
+int CollisionWorld::vertexCount() const { return static_cast<int>(impl_->p_WV.cols()); }
+
+}  // namespace sutura::collision
