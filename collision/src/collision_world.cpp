@@ -67,6 +67,7 @@ using Bvh = fcl::BVHModel<fcl::AABBd>;
 
 struct Patch {
   std::vector<int> triangles;  // global ids, ascending
+  std::vector<int> tree_triangles;  // global ids in the FCL tree's primitive order
   std::vector<int> vertices;   // global ids; position = the vertex's id in the FCL tree
   std::unique_ptr<Bvh> bvh;    // over the patch's triangles in local vertex ids
   std::uint64_t fitted_to = 0;  // positions revision the FCL tree was last fitted to
@@ -192,7 +193,8 @@ struct CollisionWorld::Impl {
     for (std::size_t i = 0; i < vs.size(); ++i) points[i] = p_WV.col(vs[i]);
     std::vector<fcl::Triangle> local;
     local.reserve(patch.triangles.size());
-    for (int t : patch.triangles) {
+    patch.tree_triangles = patch.triangles;
+    for (int t : patch.tree_triangles) {
       int l[3];
       for (int k = 0; k < 3; ++k) {
         l[k] = static_cast<int>(std::lower_bound(vs.begin(), vs.end(), triangles[t][k]) - vs.begin());
@@ -367,7 +369,7 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
         const fcl::BVNode<fcl::AABBd>& node = bvh.getBV(id);
         if (!node.bv.overlap(query)) continue;
         if (node.isLeaf()) {
-          w.candidates.push_back(patch.triangles[node.primitiveId()]);
+          w.candidates.push_back(patch.tree_triangles[node.primitiveId()]);
         } else {
           w.stack.push_back(node.rightChild());
           w.stack.push_back(node.leftChild());
@@ -522,7 +524,9 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
     std::sort(kept.begin(), kept.end());
     patch.triangles = std::move(kept);
     if (!affected[p]) {
+      // Renumbered in place: positions in these lists are the FCL tree's local ids.
       for (int& v : patch.vertices) v = remap.vertex_new_of_old[v];
+      for (int& t : patch.tree_triangles) t = remap.triangle_new_of_old[t];
     }
   }
   // New triangles (images of none) go to the nearest affected patch: a cut's new
@@ -556,6 +560,7 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
       if (patch.alive) w.broad.destroyProxy(patch.proxy);
       patch.alive = false;
       patch.vertices.clear();
+      patch.tree_triangles.clear();
       patch.bvh.reset();
       ++patch.revision;
       result.emptied_patches.push_back(p);
