@@ -27,17 +27,23 @@ void followTheLeader(Points3& x_W, int first, int count, const Vec3& p_start_W, 
   // When a node sits exactly on its predecessor there is no old position to aim at:
   // keep the previous direction so a coincident node never produces a NaN.
   Vec3 fallback = count > 1 ? unitOr(x_W.col(first + 1) - x_W.col(first), Vec3::UnitX()) : Vec3::UnitX();
-  Vec3 prev = p_start_W;
+  // `follow` is the plain FTL chain; the gravity bias then turns each of its links by
+  // beta toward down_W. Turning the FTL chain's own links (rather than biasing FTL's aim)
+  // lets every link hang at the same rate instead of lagging behind its predecessor.
+  Vec3 follow = p_start_W, prev = p_start_W;
   for (int k = 0; k < count; ++k) {
     const int i = first + k;
-    Vec3 d = unitOr(x_W.col(i) - prev, fallback);
+    const double len = k == 0 ? first_length : link_length;
+    const Vec3 d = unitOr(x_W.col(i) - follow, fallback);
     fallback = d;
+    follow += len * d;
+    Vec3 u = d;
     if (beta > 0.0) {
       const Vec3 mixed = (1.0 - beta) * d + beta * down_W;
       // A link pointing straight up with beta = 1/2 cancels: turn it sideways instead.
-      d = mixed.norm() > 1e-12 ? Vec3(mixed.normalized()) : anyPerpendicular(down_W);
+      u = mixed.norm() > 1e-12 ? Vec3(mixed.normalized()) : anyPerpendicular(down_W);
     }
-    x_W.col(i) = prev + (k == 0 ? first_length : link_length) * d;
+    x_W.col(i) = prev + len * u;
     prev = x_W.col(i);
   }
 }
