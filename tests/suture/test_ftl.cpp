@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace sutura::suture {
@@ -65,7 +66,8 @@ TEST(FollowTheLeader, DraggedLinkFollowsTheTractrixToFirstOrder) {
   double previous = 0.0;
   for (double h : {1e-4, 5e-5, 2.5e-5, 1.25e-5}) {
     const double err = tractrixError(h, X, l);
-    // First order: the global error is a fixed fraction of the step (measured 0.05 h to 0.1 h).
+    std::printf("tractrix at X = 3 l, h = %.3e: error %.4e = %.4f h\n", h, err, err / h);
+    // First order: the global error is a fixed fraction of the step.
     EXPECT_LT(err, 0.25 * h) << "h = " << h;
     if (previous > 0.0) {
       const double order = std::log2(previous / err);
