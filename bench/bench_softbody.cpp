@@ -128,7 +128,10 @@ int main(int argc, char** argv) {
     bool all_free = true;
     for (int v : gf_probe.vertices) all_free = all_free && !pinned[v];
     std::string list;
-    for (int v : gf_probe.vertices) list += " " + std::to_string(v);
+    for (int v : gf_probe.vertices) {
+      list += ' ';  // two appends: GCC 12 warns falsely (-Wrestrict) on " " + std::string
+      list += std::to_string(v);
+    }
     check(distinct.size() == kGroupCount && all_free, "GF draw (seed 1): 10 distinct free vertices:" + list);
     // The draw is the engine's: re-derive the first pick by hand.
     std::vector<int> free;
@@ -148,6 +151,22 @@ int main(int argc, char** argv) {
     }
     check(pin_motion == 0.0, "pinned nodes (mass 0) do not move under LF 50 mN");
   }
+  {
+    // btSoftBody sees only F dt^2 / m: (F, s m) and (F / s, m) must give the same motion.
+    SoftBodyBaselineDef heavy = def;
+    heavy.total_mass = 7.0 * def.total_mass;
+    const NodeLoads weak = pointLoad(mesh, kLoadedVertex, kFitForce / 7.0);
+    SoftBodyBaseline a(mesh, pinned, heavy), b(mesh, pinned, def);
+    a.setLoads(lf_fit);
+    b.setLoads(weak);
+    for (int f = 0; f < 100; ++f) {
+      a.step();
+      b.step();
+    }
+    const double da = a.deflection(lf_fit), db = b.deflection(weak);
+    check(std::abs(da - db) <= 1e-9 * std::abs(db), "mass x7 under F equals wall mass under F/7 after 100 frames (" +
+                                                         mm(da) + " vs " + mm(db) + " mm)");
+  }
   const double timoshenko = timoshenkoMidSpan(kBeamForce, material.youngs_modulus, material.thickness, vessel.radius, vessel.length);
   const NodeLoads beam = ringLoad(vessel.rings / 2, vessel.around, kBeamForce, Vec3(0, -1, 0));
   const ReferenceSolution beam_ref = referenceStatic(model, beam);
@@ -161,16 +180,29 @@ int main(int argc, char** argv) {
   std::printf("## Fit (LF %.0f mN on vertex %d, %d iterations, kDP %.3f, dt %.0f ms, wall mass %.4f g)\n\n",
               kFitForce * 1e3, kLoadedVertex, kFitIterations, def.damping, dt * 1e3, mapping.total_mass * 1e3);
   const auto fit_t0 = std::chrono::steady_clock::now();
-  const FitResult fit = fitLinkStiffness(mesh, pinned, def, lf_fit, fit_ref.deflection);
+  const FitResult fit = fitToReference(mesh, pinned, def, lf_fit, fit_ref.deflection);
   const double fit_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - fit_t0).count();
   def.link_stiffness = fit.link_stiffness;
+  def.total_mass = fit.total_mass;
   // The check: the dynamic run (kDP as above) must settle on the fixed point the fit used.
   const CaseResult fit_check = runCase(mesh, pinned, def, lf_fit, frames);
   std::printf("| quantity | value |\n|---|---|\n");
   std::printf("| reference (solveStatic, residual %.1e) | %s mm |\n", fit_ref.residual, mm(fit_ref.deflection).c_str());
-  std::printf("| fitted kLST | %.6g%s |\n", fit.link_stiffness, fit.bracketed ? "" : " (at the bound: not bracketed)");
+  std::printf("| stage 1: fixed point at kLST = 1, wall mass | %s mm |\n", mm(fit.soft_at_given_mass).c_str());
+  std::printf("| fitted kLST | %.6g |\n", fit.link_stiffness);
+  std::printf("| fitted total mass | %.6g g = %.4g x wall mass (%s) |\n", fit.total_mass * 1e3, fit.mass_ratio,
+              fit.mass_fitted ? "stage 2: kLST = 1 too soft at the wall mass" : "wall mass kept");
   std::printf("| btSoftBody fixed point at that kLST | %s mm (%s) |\n", mm(fit.static_deflection).c_str(),
               fit.static_converged ? "converged" : "not converged");
+  {
+    SoftBodyBaselineDef links_only = def;
+    links_only.bending_constraints = false;
+    links_only.link_stiffness = 1.0;
+    links_only.total_mass = mapping.total_mass;
+    const StaticResult s = staticDeflection(mesh, pinned, links_only, lf_fit);
+    std::printf("| for comparison: edge links only (no bending constraints), kLST = 1, wall mass | %s mm (%s) |\n",
+                std::isfinite(s.deflection) ? mm(s.deflection).c_str() : "non-finite", s.converged ? "converged" : "not converged");
+  }
   std::printf("| fit residual | %s |\n", pct(fit.residual_relative).c_str());
   std::printf("| evaluations, time | %d, %.1f s |\n", fit.evaluations, fit_s);
   std::printf("| dynamic check, %d frames | %s, %s mm, vs reference %s |\n\n", frames, toString(fit_check.settling),
@@ -199,9 +231,9 @@ int main(int argc, char** argv) {
   }
 
   std::printf("## Cases (%d frames of %.0f ms from rest, step load; unit = %.2f us)\n\n", frames, dt * 1e3, unit_us);
-  std::printf("| load | F (mN) | iters | median us | p99 us | max us | median/unit | p99/unit | max/unit | settling | "
+  std::printf("| load | F (mN) | iters | median us | p99 us | max us | median/unit | p99/unit | max/unit | preempted | settling | "
               "deflection (mm) | reference (mm) | error vs reference | beam-case error |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (std::size_t ii = 0; ii < 2; ++ii) {
     const int it = iteration_counts[ii];
     SoftBodyBaselineDef d = def;
@@ -209,9 +241,10 @@ int main(int argc, char** argv) {
     const std::string beam_err = errorText(beam_runs[ii], timoshenko, true);
     for (const Ref& r : refs) {
       const CaseResult c = runCase(mesh, pinned, d, r.loads, frames);
-      std::printf("| %s | %.0f | %d | %.1f | %.1f | %.1f | %.2f | %.2f | %.2f | %s | %s | %s | %s | %s |\n", r.name.c_str(),
-                  r.force * 1e3, it, c.times.median_us, c.times.p99_us, c.times.max_us, c.times.median_us / unit_us,
-                  c.times.p99_us / unit_us, c.times.max_us / unit_us, toString(c.settling),
+      std::printf("| %s | %.0f | %d | %.1f | %.1f | %.1f | %.2f | %.2f | %.2f | %d | %s | %s | %s | %s | %s |\n",
+                  r.name.c_str(), r.force * 1e3, it, c.times.median_us, c.times.p99_us, c.times.max_us,
+                  c.times.median_us / unit_us, c.times.p99_us / unit_us, c.times.max_us / unit_us, c.preempted_frames,
+                  toString(c.settling),
                   c.settling == Settling::kNonFinite ? "-" : mm(c.deflection).c_str(),
                   r.ref.converged ? mm(r.ref.deflection).c_str() : "n/a", errorText(c, r.ref.deflection, r.ref.converged).c_str(),
                   beam_err.c_str());

@@ -20,7 +20,8 @@
 // static response to a force F is set by F dt^2 / m, kLST and the iteration count.
 // Consequence for the fit: unlike in a force-based model, node mass is not a
 // dynamics-only parameter; scaling every mass by s is the same as scaling every load
-// by 1/s. We therefore keep the wall mass and fit kLST (see fitLinkStiffness).
+// by 1/s. fitToReference first fits kLST at the wall mass and, only if kLST = 1 is
+// still too soft, raises the mass at kLST = 1.
 #pragma once
 
 #include <sutura/tissue/integrator.hpp>
@@ -44,6 +45,8 @@
 #include <numbers>
 #include <random>
 #include <stdexcept>
+
+#include <sys/resource.h>
 #include <string>
 #include <vector>
 
@@ -381,6 +384,7 @@ struct CaseResult {
   double window_spread = 0.0;   // m, max - min of the deflection over the window
   int nonfinite_frame = -1;     // first frame with a non-finite node, or -1
   int frames = 0;
+  int preempted_frames = 0;     // frames during which the OS switched this thread out (shared machine)
 };
 
 // Settled: over the last `window` frames the deflection varies by less than
@@ -416,10 +420,19 @@ inline CaseResult runCase(const tissue::TriangleMesh& mesh, const std::vector<st
   us.reserve(frames);
   d.reserve(frames);
   using Clock = std::chrono::steady_clock;
+  // Involuntary context switches, read outside the timed region: they explain the
+  // p99/max of a frame on a loaded machine (the scheduler's ~4 ms slices).
+  auto switches = [] {
+    rusage u{};
+    getrusage(RUSAGE_THREAD, &u);
+    return u.ru_nivcsw;
+  };
   for (int f = 0; f < frames; ++f) {
+    const long before = switches();
     const auto t0 = Clock::now();
     body.step();
     us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+    r.preempted_frames += switches() != before;
     const double defl = body.deflection(loads);
     if (!std::isfinite(defl) || (f % 50 == 49 && !body.allFinite())) {
       r.nonfinite_frame = f;
@@ -481,54 +494,82 @@ inline StaticResult staticDeflection(const tissue::TriangleMesh& mesh, const std
 
 struct FitResult {
   double link_stiffness = 0.0;      // kLST fitted
-  double static_deflection = 0.0;   // m, btSoftBody fixed point at that kLST
+  double total_mass = 0.0;          // kg, fitted (equals the given mass unless stage 2 ran)
+  double mass_ratio = 1.0;          // total_mass / the given (wall) mass
+  bool mass_fitted = false;         // stage 2 ran: even kLST = 1 was too soft at the given mass
+  double soft_at_given_mass = 0.0;  // m, fixed point at kLST = 1 and the given mass (stage 1's stiff end)
+  double static_deflection = 0.0;   // m, btSoftBody fixed point at the fitted parameters
   double reference = 0.0;           // m
   double residual_relative = 0.0;   // (static_deflection - reference) / reference
   int evaluations = 0;
-  bool bracketed = false;           // false: even kLST = 1 is too soft (or 1e-6 too stiff); kLST sits at the bound
   bool static_converged = false;
 };
 
-// Fits kLST at fixed masses (def.total_mass, normally the wall mass) so that the
-// btSoftBody fixed point matches `reference` under `loads`, at def.iterations. The
-// deflection falls monotonically with kLST, so bisection in log(kLST) over
-// [1e-6, 1] to 1e-4 relative in kLST (about 20 evaluations) suffices.
-inline FitResult fitLinkStiffness(const tissue::TriangleMesh& mesh, const std::vector<std::uint8_t>& pinned,
-                                  SoftBodyBaselineDef def, const NodeLoads& loads, double reference) {
+// Fits btSoftBody's static response to `reference` under `loads` at def.iterations.
+// Stage 1: at the given masses (def.total_mass, normally the wall mass) bisect
+// log(kLST) over [1e-6, 1]; the fixed-point deflection falls monotonically with kLST.
+// Stage 2, only if kLST = 1 is still too soft: hold kLST = 1 and bisect log(total
+// mass) over [m, 1e6 m]. Scaling every mass by s is exactly scaling every load by
+// 1/s (btSoftBody's frame map sees only F dt^2 / m), so the heavier body is the
+// stiffer one and its frame dynamics in time are unchanged; kLST = 1 is the choice
+// that needs the least extra mass. Both bisections stop at 1e-5 in the log of the
+// parameter (about 21 evaluations).
+inline FitResult fitToReference(const tissue::TriangleMesh& mesh, const std::vector<std::uint8_t>& pinned,
+                                SoftBodyBaselineDef def, const NodeLoads& loads, double reference) {
   FitResult fit;
   fit.reference = reference;
-  auto eval = [&](double k) {
+  const double given_mass = def.total_mass;
+  auto eval = [&](double k, double mass) {
     def.link_stiffness = k;
+    def.total_mass = mass;
     ++fit.evaluations;
     return staticDeflection(mesh, pinned, def, loads);
   };
-  double lo = 1e-6, hi = 1.0;  // deflection(lo) > deflection(hi)
-  StaticResult s_hi = eval(hi);
-  double k = hi;
-  StaticResult best = s_hi;
-  if (std::isfinite(s_hi.deflection) && s_hi.deflection >= reference) {
-    fit.bracketed = false;  // too soft even at full stiffness
-  } else {
-    StaticResult s_lo = eval(lo);
-    if (std::isfinite(s_lo.deflection) && s_lo.deflection <= reference) {
-      k = lo;
-      best = s_lo;
-    } else {
-      fit.bracketed = true;
-      while (std::log(hi / lo) > 1e-4) {
-        const double mid = std::sqrt(lo * hi);
-        const StaticResult s = eval(mid);
-        if (!std::isfinite(s.deflection) || s.deflection > reference) {
-          lo = mid;  // too soft, or unstable: stiffer
-        } else {
-          hi = mid;
-          best = s;
-        }
+  // Generic bisection on log(p) in [lo, hi] where deflection(lo) > reference >= deflection(hi).
+  auto bisect = [&](double lo, double hi, StaticResult at_hi, auto&& deflection_at) {
+    StaticResult best = at_hi;
+    while (std::log(hi / lo) > 1e-5) {
+      const double mid = std::sqrt(lo * hi);
+      const StaticResult s = deflection_at(mid);
+      if (!std::isfinite(s.deflection) || s.deflection > reference) {
+        lo = mid;  // too soft (or unstable): go stiffer
+      } else {
+        hi = mid;
+        best = s;
       }
-      k = hi;  // best holds the evaluation at hi (the stiff side of the bracket)
+    }
+    return std::pair<double, StaticResult>(hi, best);
+  };
+
+  const StaticResult stiff = eval(1.0, given_mass);
+  fit.soft_at_given_mass = stiff.deflection;
+  StaticResult best;
+  if (std::isfinite(stiff.deflection) && stiff.deflection <= reference) {
+    const StaticResult soft = eval(1e-6, given_mass);
+    if (std::isfinite(soft.deflection) && soft.deflection <= reference) {
+      fit.link_stiffness = 1e-6;  // stiff even at the bound: report it, the residual shows it
+      best = soft;
+    } else {
+      auto [k, s] = bisect(1e-6, 1.0, stiff, [&](double k) { return eval(k, given_mass); });
+      fit.link_stiffness = k;
+      best = s;
+    }
+    fit.total_mass = given_mass;
+  } else {
+    fit.mass_fitted = true;
+    fit.link_stiffness = 1.0;
+    const double top = 1e6 * given_mass;
+    const StaticResult heavy = eval(1.0, top);
+    if (!std::isfinite(heavy.deflection) || heavy.deflection > reference) {
+      fit.total_mass = top;  // too soft even at 1e6 x: report it
+      best = heavy;
+    } else {
+      auto [m, s] = bisect(given_mass, top, heavy, [&](double m) { return eval(1.0, m); });
+      fit.total_mass = m;
+      best = s;
     }
   }
-  fit.link_stiffness = k;
+  fit.mass_ratio = fit.total_mass / given_mass;
   fit.static_deflection = best.deflection;
   fit.static_converged = best.converged;
   fit.residual_relative = (best.deflection - reference) / reference;
