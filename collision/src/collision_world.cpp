@@ -31,6 +31,11 @@ void validate(const CollisionWorldDef& def) {
     throw InputError("CollisionWorldDef::margin", s.str());
   }
   validate(BroadPhaseDef{def.broad_phase_slack});
+  if (!std::isfinite(def.cull_slack) || def.cull_slack < 0.0) {
+    std::ostringstream s;
+    s << "must be finite and >= 0 m, got " << def.cull_slack;
+    throw InputError("CollisionWorldDef::cull_slack", s.str());
+  }
 }
 
 ToolShape linearSweep(int tool_feature, const Shape& start_W, const Shape& end_W) {
@@ -136,15 +141,32 @@ struct CollisionWorld::Impl {
   BroadPhase broad;
   std::vector<Triangle> triangles;
   Points3 p_WV;                 // positions at the last refit (the next step's start)
+  Points3 spare;                // the other half of a double buffer: refit writes here, then swaps
   std::uint64_t positions_revision = 1;
   std::vector<Patch> patches;
   std::vector<int> patch_of;    // triangle -> patch
   std::vector<ProxyId> tool_proxies;
   // Scratch reused every step: no allocation in the steady state.
-  std::vector<double> motion2;
+  Eigen::ArrayXd motion_xyz;     // squared motion per coordinate
+  std::vector<double> motion2;   // squared motion per vertex
   std::vector<fcl::Vector3d> local_points;
   std::vector<int> stack;
   std::vector<int> candidates;
+  // Every live patch's vertex ids back to back (CSR), so the per-step box pass
+  // streams one array instead of chasing one vector per patch.
+  std::vector<int> csr_patch, csr_offset, csr_vertex;
+
+  void rebuildCsr() {
+    csr_patch.clear();
+    csr_offset.assign(1, 0);
+    csr_vertex.clear();
+    for (int p = 0; p < static_cast<int>(patches.size()); ++p) {
+      if (!patches[p].alive) continue;
+      csr_patch.push_back(p);
+      csr_vertex.insert(csr_vertex.end(), patches[p].vertices.begin(), patches[p].vertices.end());
+      csr_offset.push_back(static_cast<int>(csr_vertex.size()));
+    }
+  }
 
   explicit Impl(const CollisionWorldDef& d) : def(d), broad(BroadPhaseDef{d.broad_phase_slack}) {}
 
@@ -216,18 +238,30 @@ struct CollisionWorld::Impl {
     }
   }
 
-  // Refits the FCL tree to the current positions (its structure stays). The replace
-  // API is used, not the update API: FCL's update keeps the previous frame and fits
-  // each leaf around both frames, and for a patch last touched many steps ago that
-  // "previous frame" would be stale, inflating every leaf by the whole drift.
-  void fit(Patch& patch) {
-    if (patch.fitted_to == positions_revision) return;
+  // Refits the FCL tree to the current positions (its structure stays) if a vertex
+  // moved more than cull_slack along an axis since the last fit; returns whether it
+  // did. FCL's refit costs ~1.3 us for a 36-triangle patch (out-of-line calls per
+  // node), more than the check. The replace API is used, not the update API: FCL's
+  // update keeps the previous frame and fits each leaf around both frames, and for a
+  // patch last touched many steps ago that "previous frame" would be stale.
+  bool fit(Patch& patch) {
+    if (patch.fitted_to == positions_revision) return false;
+    const fcl::Vector3d* fitted = patch.bvh->vertices;
+    double drift = 0.0;
+    for (std::size_t i = 0; i < patch.vertices.size(); ++i) {
+      drift = std::max(drift, (p_WV.col(patch.vertices[i]) - fitted[i]).cwiseAbs().maxCoeff());
+    }
+    if (drift <= def.cull_slack) {
+      patch.fitted_to = positions_revision;
+      return false;
+    }
     local_points.resize(patch.vertices.size());
     for (std::size_t i = 0; i < patch.vertices.size(); ++i) local_points[i] = p_WV.col(patch.vertices[i]);
     patch.bvh->beginReplaceModel();
     patch.bvh->replaceSubModel(local_points);
     patch.bvh->endReplaceModel(true, true);
     patch.fitted_to = positions_revision;
+    return true;
   }
 
   void rebuildPatchOf() {
@@ -246,6 +280,7 @@ CollisionWorld::CollisionWorld(const Points3& p_WV, const std::vector<Triangle>&
   Impl::checkTriangles(triangles, static_cast<int>(p_WV.cols()));
   impl_->triangles = triangles;
   impl_->p_WV = p_WV;
+  impl_->spare = p_WV;
 
   std::vector<int> all(triangles.size());
   for (int k = 0; k < static_cast<int>(all.size()); ++k) all[k] = k;
@@ -257,6 +292,7 @@ CollisionWorld::CollisionWorld(const Points3& p_WV, const std::vector<Triangle>&
     impl_->rebuild(impl_->patches[p]);
   }
   impl_->rebuildPatchOf();
+  impl_->rebuildCsr();
 }
 
 CollisionWorld::~CollisionWorld() = default;
@@ -269,34 +305,59 @@ void CollisionWorld::refit(const Points3& p_WV) {
     throw InputError("p_WV", "has " + std::to_string(p_WV.cols()) + " vertices, the mesh " +
                                  std::to_string(w.p_WV.cols()));
   }
-  w.checkPositions(p_WV, "refit");
-  // One contiguous pass for the motion (vectorisable), then a gather per patch.
+  // Each coordinate's squared motion in one vectorised pass over the flat arrays; its
+  // sum is non-finite iff some new coordinate is (the stored positions are always
+  // finite; a false alarm from overflow just runs the full check). The stored
+  // positions change only after the check, so refused input leaves the world as it was.
   const int nv = static_cast<int>(p_WV.cols());
+  const Eigen::Map<const Eigen::ArrayXd> x_flat(p_WV.data(), 3 * nv), prev_flat(w.p_WV.data(), 3 * nv);
+  w.motion_xyz = (x_flat - prev_flat).square();
+  if (!std::isfinite(w.motion_xyz.sum())) w.checkPositions(p_WV, "refit");
   w.motion2.resize(nv);
-  const double* x = p_WV.data();
-  double* prev = w.p_WV.data();
-  for (int i = 0; i < nv; ++i) {
-    const double dx = x[3 * i] - prev[3 * i], dy = x[3 * i + 1] - prev[3 * i + 1], dz = x[3 * i + 2] - prev[3 * i + 2];
-    w.motion2[i] = dx * dx + dy * dy + dz * dz;
-  }
-  std::copy(x, x + 3 * nv, prev);
+  const double* d = w.motion_xyz.data();
+  for (int i = 0; i < nv; ++i) w.motion2[i] = d[3 * i] + d[3 * i + 1] + d[3 * i + 2];
+  // Double buffer: copy into the spare and swap, no allocation.
+  w.spare = p_WV;
+  w.p_WV.swap(w.spare);
   ++w.positions_revision;
-  for (Patch& patch : w.patches) {
-    if (!patch.alive) continue;
-    double lo0 = std::numeric_limits<double>::infinity(), lo1 = lo0, lo2 = lo0;
-    double hi0 = -lo0, hi1 = -lo0, hi2 = -lo0, m2 = 0.0;
-    for (int v : patch.vertices) {
-      const double* p = x + 3 * v;
-      lo0 = std::min(lo0, p[0]), hi0 = std::max(hi0, p[0]);
-      lo1 = std::min(lo1, p[1]), hi1 = std::max(hi1, p[1]);
-      lo2 = std::min(lo2, p[2]), hi2 = std::max(hi2, p[2]);
-      m2 = std::max(m2, w.motion2[v]);
+
+  using A2 = Eigen::Array2d;  // (x, y) in one SSE register, z beside it
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const double* x = w.p_WV.data();
+  const int* ids = w.csr_vertex.data();
+  const double* m2v = w.motion2.data();
+  for (std::size_t k = 0; k < w.csr_patch.size(); ++k) {
+    Patch& patch = w.patches[w.csr_patch[k]];
+    // Two sets of accumulators, so the min/max dependency chains overlap.
+    A2 alo = A2::Constant(kInf), ahi = A2::Constant(-kInf), blo = alo, bhi = ahi;
+    double azlo = kInf, azhi = -kInf, bzlo = kInf, bzhi = -kInf, am = 0.0, bm = 0.0;
+    int j = w.csr_offset[k];
+    const int end = w.csr_offset[k + 1];
+    for (; j + 1 < end; j += 2) {
+      const int va = ids[j], vb = ids[j + 1];
+      const double* pa = x + 3 * va;
+      const double* pb = x + 3 * vb;
+      const A2 xya = Eigen::Map<const A2>(pa), xyb = Eigen::Map<const A2>(pb);
+      alo = alo.min(xya), ahi = ahi.max(xya);
+      blo = blo.min(xyb), bhi = bhi.max(xyb);
+      azlo = std::min(azlo, pa[2]), azhi = std::max(azhi, pa[2]);
+      bzlo = std::min(bzlo, pb[2]), bzhi = std::max(bzhi, pb[2]);
+      am = std::max(am, m2v[va]);
+      bm = std::max(bm, m2v[vb]);
     }
+    if (j < end) {
+      const double* pa = x + 3 * ids[j];
+      const A2 xya = Eigen::Map<const A2>(pa);
+      alo = alo.min(xya), ahi = ahi.max(xya);
+      azlo = std::min(azlo, pa[2]), azhi = std::max(azhi, pa[2]);
+      am = std::max(am, m2v[ids[j]]);
+    }
+    alo = alo.min(blo), ahi = ahi.max(bhi);
     // Fattened by the largest vertex motion: every vertex stayed within that distance
     // of its end position during the step, so the box holds the patch throughout.
-    const double m = std::sqrt(m2);
-    patch.bounds.lo = Vec3(lo0 - m, lo1 - m, lo2 - m);
-    patch.bounds.hi = Vec3(hi0 + m, hi1 + m, hi2 + m);
+    const double m = std::sqrt(std::max(am, bm));
+    patch.bounds.lo = Vec3(alo[0] - m, alo[1] - m, std::min(azlo, bzlo) - m);
+    patch.bounds.hi = Vec3(ahi[0] + m, ahi[1] + m, std::max(azhi, bzhi) + m);
     w.broad.moveProxy(patch.proxy, patch.bounds);
   }
 }
@@ -334,8 +395,8 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
   CollisionProfile& prof = out.profile;
   out.contacts.clear();
   prof.pairs = static_cast<int>(pairs.size());
-  prof.pair_triangles = prof.patches_refit = prof.cull_candidates = prof.kernel_calls = prof.contacts =
-      prof.touching = 0;
+  prof.pair_triangles = prof.patches_refit = prof.fcl_candidates = prof.cull_candidates = prof.kernel_calls =
+      prof.contacts = prof.touching = 0;
   prof.cull_s = prof.kernel_s = 0.0;
   const double margin = w.def.margin;
   std::size_t k = 0;
@@ -351,13 +412,15 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
     Aabb q = boundsOf(shape);
     q.lo.array() -= margin;
     q.hi.array() += margin;
-    const fcl::AABBd query(q.lo, q.hi);
+    // FCL trees may be up to cull_slack stale, so they are asked with the box grown
+    // by that much, and what they return is re-checked against the current triangle
+    // box with findContacts' own test.
+    const fcl::AABBd query(q.lo.array() - w.def.cull_slack, q.hi.array() + w.def.cull_slack);
     w.candidates.clear();
     for (; k < pairs.size() && pairs[k].tool == tool; ++k) {
       Patch& patch = w.patches[pairs[k].patch];
       prof.pair_triangles += static_cast<int>(patch.triangles.size());
-      if (patch.fitted_to != w.positions_revision) ++prof.patches_refit;
-      w.fit(patch);
+      if (w.fit(patch)) ++prof.patches_refit;
       // Our own descent over FCL's tree: FCL's collide() would run its own
       // mesh-shape narrow phase (libccd, no margin); we only want the culled leaves.
       const Bvh& bvh = *patch.bvh;
@@ -369,7 +432,13 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
         const fcl::BVNode<fcl::AABBd>& node = bvh.getBV(id);
         if (!node.bv.overlap(query)) continue;
         if (node.isLeaf()) {
-          w.candidates.push_back(patch.tree_triangles[node.primitiveId()]);
+          ++prof.fcl_candidates;
+          const int t = patch.tree_triangles[node.primitiveId()];
+          const Triangle& tri = w.triangles[t];
+          const Vec3 a = w.p_WV.col(tri[0]), b = w.p_WV.col(tri[1]), c = w.p_WV.col(tri[2]);
+          const Vec3 lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
+          if ((lo.array() > q.hi.array()).any() || (hi.array() < q.lo.array()).any()) continue;
+          w.candidates.push_back(t);
         } else {
           w.stack.push_back(node.rightChild());
           w.stack.push_back(node.leftChild());
@@ -510,6 +579,7 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
   }
   w.triangles = triangles;
   w.p_WV = p_WV;
+  w.spare = p_WV;
   ++w.positions_revision;  // every FCL tree refits before its next query
 
   // Renumber every patch; unaffected ones keep their tree (local ids are unchanged).
@@ -595,6 +665,7 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
     w.broad.moveProxy(patch.proxy, patch.bounds);
   }
   w.rebuildPatchOf();
+  w.rebuildCsr();
   return result;
 }
 

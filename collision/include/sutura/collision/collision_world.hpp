@@ -27,6 +27,10 @@ struct CollisionWorldDef {
   int triangles_per_patch = 48;  // a patch is split until it has at most this many (so 24..48)
   double margin = 0.0;           // m; contacts are reported at signed distance <= margin
   double broad_phase_slack = 0.5e-3;  // m; BroadPhaseDef::slack for the proxies
+  // m. A patch's FCL tree is refit only once one of its vertices has moved more than
+  // this (along any axis) since the last fit; queries are inflated by it and the
+  // found triangles re-checked against their current boxes, so the answer is exact.
+  double cull_slack = 50e-6;
 };
 void validate(const CollisionWorldDef& def);  // throws InputError naming the field
 
@@ -68,8 +72,9 @@ struct CollisionProfile {
   double kernel_s = 0.0;       // exact shape-triangle kernels, contact records
   int pairs = 0;               // (tool shape, patch) candidate pairs
   int pair_triangles = 0;      // triangles in those patches (what the broad phase leaves)
-  int patches_refit = 0;       // FCL trees refit this step
-  int cull_candidates = 0;     // triangles whose box meets the shape's box + margin (FCL cull)
+  int patches_refit = 0;       // FCL trees refit this step (moved past cull_slack)
+  int fcl_candidates = 0;      // leaves the FCL trees return for the slack-inflated query
+  int cull_candidates = 0;     // of those, triangles whose current box meets the shape's box + margin
   int kernel_calls = 0;        // exact kernels run (box candidates also pass the box's own axes)
   int contacts = 0;            // signed distance <= margin
   int touching = 0;            // of those, signed distance <= 0
