@@ -62,6 +62,13 @@ struct Integrator::Impl {
 Integrator::Integrator(const MassSpringModel& model, const IntegratorDef& def) : def_(def), impl_(std::make_unique<Impl>(model)) {
   validate(def, "integrator");
   validate(model);
+  if (def.kind == IntegratorKind::kSymplecticEuler) {
+    for (int i = 0; i < model.nodeCount(); ++i) {
+      if (!model.pinned[i] && !(model.mass[i] > 0)) {
+        throw InputError("integrator.kind", "symplectic_euler needs a positive mass on every free node (node " + std::to_string(i) + ")");
+      }
+    }
+  }
 }
 Integrator::~Integrator() = default;
 Integrator::Integrator(Integrator&&) noexcept = default;

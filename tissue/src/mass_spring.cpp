@@ -22,7 +22,7 @@ void validate(const MassSpringModel& model) {
   for (int i = 0; i < n; ++i) {
     const std::string where = "node " + std::to_string(i);
     if (!std::isfinite(model.mass[i]) || model.mass[i] < 0) throw InputError(where, "mass must be finite and >= 0");
-    if (model.mass[i] == 0 && !model.pinned[i]) throw InputError(where, "a free node needs a positive mass");
+    if (model.mass[i] == 0 && !model.pinned[i] && !model.allow_massless) throw InputError(where, "a free node needs a positive mass");
     if (!std::isfinite(model.drag[i]) || model.drag[i] < 0) throw InputError(where, "drag must be finite and >= 0");
     if (!model.rest_positions.col(i).allFinite()) throw InputError(where, "non-finite rest position");
   }
@@ -45,6 +45,19 @@ void validate(const MassSpringModel& model) {
     if (!std::isfinite(b.stiffness[e]) || b.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
     if (!std::isfinite(b.damping[e]) || b.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
     if (!std::isfinite(b.rest_angle[e])) throw InputError(where, "non-finite rest angle");
+  }
+  const LinearSpringSet& ls = model.linear;
+  for (int e = 0; e < ls.size(); ++e) {
+    const std::string where = "linear spring " + std::to_string(e);
+    for (int k = 0; k < 3; ++k) {
+      const int node = ls.nodes[e][k];
+      if (node < -1 || node >= n || (node == -1 && ls.coefficients[e][k] != 0.0)) {
+        throw InputError(where, "node index out of range");
+      }
+    }
+    if (!std::isfinite(ls.stiffness[e]) || ls.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
+    if (!std::isfinite(ls.damping[e]) || ls.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
+    if (!ls.offset[e].allFinite()) throw InputError(where, "non-finite offset");
   }
   if (!model.gravity.allFinite()) throw InputError("gravity", "non-finite");
 }
@@ -108,6 +121,21 @@ void computeForces(const MassSpringModel& model, const Points3& x, const Points3
     const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
     for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
   }
+  const LinearSpringSet& ls = model.linear;
+  for (int e = 0; e < ls.size(); ++e) {
+    const auto& nd = ls.nodes[e];
+    const auto& a = ls.coefficients[e];
+    Vec3 stretch = -ls.offset[e], rate = Vec3::Zero();
+    for (int k = 0; k < 3; ++k) {
+      if (nd[k] < 0) continue;
+      stretch += a[k] * x.col(nd[k]);
+      rate += a[k] * v.col(nd[k]);
+    }
+    const Vec3 g_e = ls.stiffness[e] * stretch + ls.damping[e] * rate;
+    for (int k = 0; k < 3; ++k) {
+      if (nd[k] >= 0) f.col(nd[k]) -= a[k] * g_e;
+    }
+  }
 }
 
 double elasticEnergy(const MassSpringModel& model, const Points3& x) {
@@ -122,6 +150,14 @@ double elasticEnergy(const MassSpringModel& model, const Points3& x) {
     const auto& nd = bs.nodes[e];
     const double d = dihedralAngle(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3])) - bs.rest_angle[e];
     energy += 0.5 * bs.stiffness[e] * d * d;
+  }
+  const LinearSpringSet& ls = model.linear;
+  for (int e = 0; e < ls.size(); ++e) {
+    Vec3 stretch = -ls.offset[e];
+    for (int k = 0; k < 3; ++k) {
+      if (ls.nodes[e][k] >= 0) stretch += ls.coefficients[e][k] * x.col(ls.nodes[e][k]);
+    }
+    energy += 0.5 * ls.stiffness[e] * stretch.squaredNorm();
   }
   return energy;
 }
@@ -164,6 +200,23 @@ void appendBendingOuter(const MassSpringModel& model, const Points3& x, double s
   }
 }
 
+template <class Coefficient>
+void appendLinearOuter(const MassSpringModel& model, double scale, Coefficient coefficient,
+                       std::vector<Eigen::Triplet<double>>& out) {
+  const LinearSpringSet& ls = model.linear;
+  for (int e = 0; e < ls.size(); ++e) {
+    const double c = scale * coefficient(e);
+    if (c == 0.0) continue;
+    for (int p = 0; p < 3; ++p) {
+      for (int q = 0; q < 3; ++q) {
+        if (ls.nodes[e][p] < 0 || ls.nodes[e][q] < 0) continue;
+        appendBlock(out, ls.nodes[e][p], ls.nodes[e][q],
+                    c * ls.coefficients[e][p] * ls.coefficients[e][q] * Mat3::Identity());
+      }
+    }
+  }
+}
+
 }  // namespace
 
 void appendStiffness(const MassSpringModel& model, const Points3& x, double scale,
@@ -180,6 +233,7 @@ void appendStiffness(const MassSpringModel& model, const Points3& x, double scal
     appendPair(out, s.i[e], s.j[e], scale * s.stiffness[e] * (uu + geometric * (Mat3::Identity() - uu)));
   }
   appendBendingOuter(model, x, scale, [&](int e) { return model.bending.stiffness[e]; }, out);
+  appendLinearOuter(model, scale, [&](int e) { return model.linear.stiffness[e]; }, out);
 }
 
 void appendDamping(const MassSpringModel& model, const Points3& x, double scale,
@@ -197,6 +251,7 @@ void appendDamping(const MassSpringModel& model, const Points3& x, double scale,
     appendPair(out, s.i[e], s.j[e], scale * s.damping[e] * u * u.transpose());
   }
   appendBendingOuter(model, x, scale, [&](int e) { return model.bending.damping[e]; }, out);
+  appendLinearOuter(model, scale, [&](int e) { return model.linear.damping[e]; }, out);
 }
 
 double maxEigenvalueMinvK(const MassSpringModel& model, const Points3& x, int iterations) {

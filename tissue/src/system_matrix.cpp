@@ -22,6 +22,13 @@ SystemMatrix::SystemMatrix(const MassSpringModel& model) : pinned_(model.pinned)
       for (int q = 0; q < 4; ++q) addBlock(nd[p], nd[q]);
     }
   }
+  for (const auto& nd : model.linear.nodes) {
+    for (int p = 0; p < 3; ++p) {
+      for (int q = 0; q < 3; ++q) {
+        if (nd[p] >= 0 && nd[q] >= 0) addBlock(nd[p], nd[q]);
+      }
+    }
+  }
   A_.resize(3 * n, 3 * n);
   A_.setFromTriplets(pattern.begin(), pattern.end());
   A_.makeCompressed();
@@ -38,6 +45,13 @@ SystemMatrix::SystemMatrix(const MassSpringModel& model) : pinned_(model.pinned)
     const auto& nd = model.bending.nodes[e];
     for (int p = 0; p < 4; ++p) {
       for (int q = 0; q < 4; ++q) bending_[e][4 * p + q] = slot(nd[p], nd[q]);
+    }
+  }
+  linear_.resize(model.linear.size());
+  for (int e = 0; e < model.linear.size(); ++e) {
+    const auto& nd = model.linear.nodes[e];
+    for (int p = 0; p < 3; ++p) {
+      for (int q = 0; q < 3; ++q) linear_[e][3 * p + q] = (nd[p] >= 0 && nd[q] >= 0) ? slot(nd[p], nd[q]) : BlockSlot{-1, -1, -1};
     }
   }
 }
@@ -99,6 +113,23 @@ void SystemMatrix::assemble(const MassSpringModel& model, const Points3& x, doub
       for (int q = 0; q < 4; ++q) {
         if (pinned_[nd[q]]) continue;
         add(bending_[e][4 * p + q], c * g[p] * g[q].transpose());
+      }
+    }
+  }
+  assembleLinear(model, damping_scale, stiffness_scale);
+}
+
+void SystemMatrix::assembleLinear(const MassSpringModel& model, double damping_scale, double stiffness_scale) {
+  const LinearSpringSet& ls = model.linear;
+  for (int e = 0; e < ls.size(); ++e) {
+    const double c = stiffness_scale * ls.stiffness[e] + damping_scale * ls.damping[e];
+    if (c == 0.0) continue;
+    const auto& nd = ls.nodes[e];
+    for (int p = 0; p < 3; ++p) {
+      if (nd[p] < 0 || pinned_[nd[p]]) continue;
+      for (int q = 0; q < 3; ++q) {
+        if (nd[q] < 0 || pinned_[nd[q]]) continue;
+        add(linear_[e][3 * p + q], c * ls.coefficients[e][p] * ls.coefficients[e][q] * Mat3::Identity());
       }
     }
   }

@@ -45,14 +45,42 @@ struct BendingSet {
   int size() const { return static_cast<int>(nodes.size()); }
 };
 
+// Linear springs E = 1/2 k |sum_j a_j x_j - o|^2 over up to three nodes. With
+// a = (1, -1) and o the rest offset this is a zero-length tether to an offset;
+// with a = (1, -2, 1) a discrete curvature (bending) spring of a straight
+// centerline; with a = (1, -(1 - w), -w) a surface point bound to a point of a
+// centerline segment. Unused node slots have index -1 and coefficient 0.
+// The offset o is in the world frame: a caller that rotates frames updates it.
+struct LinearSpringSet {
+  std::vector<std::array<int, 3>> nodes;
+  std::vector<std::array<double, 3>> coefficients;
+  std::vector<Vec3> offset;       // m
+  std::vector<double> stiffness;  // N/m
+  std::vector<double> damping;    // N s/m
+
+  int size() const { return static_cast<int>(nodes.size()); }
+  void add(const std::array<int, 3>& n, const std::array<double, 3>& a, const Vec3& o, double k, double c) {
+    nodes.push_back(n);
+    coefficients.push_back(a);
+    offset.push_back(o);
+    stiffness.push_back(k);
+    damping.push_back(c);
+  }
+};
+
 struct MassSpringModel {
   std::vector<double> mass;         // kg per node
   std::vector<double> drag;         // N s/m per node (d_i of eq. 1)
   std::vector<std::uint8_t> pinned; // 1: node held at its rest position
   SpringSet springs;
   BendingSet bending;
+  LinearSpringSet linear;
   Vec3 gravity = Vec3::Zero();      // m/s^2
   Points3 rest_positions;           // m
+  // Massless free nodes are quasi-static: fine for the implicit integrators
+  // (their springs keep the system matrix definite), rejected by the explicit one.
+  // The hybrid's centerline nodes are massless when every point bound to them is simulated.
+  bool allow_massless = false;
 
   int nodeCount() const { return static_cast<int>(mass.size()); }
   double totalMass() const;

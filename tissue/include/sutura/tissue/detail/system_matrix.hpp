@@ -33,12 +33,14 @@ class SystemMatrix {
   // Offsets into A_.valuePtr() of the top row of block (a, b), one per block column.
   using BlockSlot = std::array<int, 3>;
   BlockSlot slot(int a, int b) const;
+  void assembleLinear(const MassSpringModel& model, double damping_scale, double stiffness_scale);
   void add(const BlockSlot& s, const Mat3& block);
 
   Eigen::SparseMatrix<double> A_;
   std::vector<BlockSlot> diagonal_;             // per node
   std::vector<std::array<BlockSlot, 4>> spring_;   // ii, jj, ij, ji
   std::vector<std::array<BlockSlot, 16>> bending_;  // (p, q) at 4 p + q
+  std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q
   std::vector<std::uint8_t> pinned_;
 };
 

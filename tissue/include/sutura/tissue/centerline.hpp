@@ -1,0 +1,64 @@
+// The hybrid model's mass-spring centerline and the binding of every surface
+// point to its nearest centerline point (section III of the paper).
+#pragma once
+
+#include <sutura/tissue/mesh.hpp>
+
+#include <Eigen/Geometry>
+
+#include <cstdint>
+#include <vector>
+
+namespace sutura::tissue {
+
+// Stiffnesses of 0 mean "calibrate against the full surface model" (see
+// calibrateCenterline); a scene may give fitted values to skip the fit.
+struct CenterlineDef {
+  int node_count = 0;              // 0: one node per mean axial edge length (57 on the default vessel)
+  double stretch_stiffness = 0.0;  // N/m per segment
+  double bending_stiffness = 0.0;  // N/m on the second difference x_{c-1} - 2 x_c + x_{c+1}
+  double radial_stiffness = 0.0;   // N/m per surface point, zero-length spring to its bound offset
+};
+
+// A surface point bound to the centerline point at `weight` along segment
+// [segment, segment + 1], with its rest offset from that point in the rest
+// (world) frame.
+struct SurfaceBinding {
+  int segment = 0;
+  double weight = 0.0;
+  Vec3 rest_offset = Vec3::Zero();
+};
+
+// A straight rest centerline along the mesh's longest bounding-box axis,
+// through the bounding-box centre, spanning the mesh. Its end nodes are pinned
+// when every surface point bound mostly to them is pinned; a pinned end also
+// gets a pinned ghost node one spacing beyond it, so the bending spring there
+// clamps the end's tangent (a clamped beam, not a hinged one).
+struct Centerline {
+  Vec3 axis = Vec3::UnitZ();
+  Points3 rest;                       // real nodes first, then ghosts
+  int real_count = 0;                 // nodes 0 .. real_count-1 lie on the axis
+  int ghost_start = -1, ghost_end = -1;  // index of the ghost beyond node 0 / the last node, or -1
+  double spacing = 0.0;               // m
+  std::vector<std::uint8_t> pinned;   // per node (ghosts pinned)
+  std::vector<SurfaceBinding> binding;  // per surface vertex
+
+  int nodeCount() const { return static_cast<int>(rest.cols()); }
+};
+
+// Nearest centerline point of each vertex: its projection on the axis clamped
+// to the segment span; on an exact node the lower segment wins (weight 1), a
+// deterministic tie-break.
+Centerline buildCenterline(const TriangleMesh& mesh, const std::vector<std::uint8_t>& surface_pinned, int node_count);
+
+// Node frames: the minimal rotation carrying the rest tangent onto the current
+// tangent (central differences, one-sided at the ends; ghosts excluded).
+void centerlineFrames(const Centerline& line, const Points3& p, std::vector<Eigen::Quaterniond>& frames);
+
+// The blend: a point bound at weight w on segment c sits at
+//   (1 - w) p_c + w p_{c+1} + nlerp(q_c, q_{c+1}, w) * rest_offset,
+// so the frame turns continuously along the axis and a bent vessel has no seam.
+Eigen::Quaterniond blendedFrame(const std::vector<Eigen::Quaterniond>& frames, const SurfaceBinding& b);
+Vec3 rebuildPoint(const Points3& p, const std::vector<Eigen::Quaterniond>& frames, const SurfaceBinding& b);
+
+}  // namespace sutura::tissue

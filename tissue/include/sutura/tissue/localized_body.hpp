@@ -1,0 +1,110 @@
+// The localization-restricted (LR) surface model and the hybrid elastic model
+// of the paper's section III, behind one body type.
+//
+// LR: only vertices inside localization regions are simulated; the rest stay
+// put. Hybrid: the same regions plus a mass-spring centerline; every surface
+// point is bound to its nearest centerline point, region points through
+// zero-length radial springs (which carry their load to the centerline), and
+// the surface outside the regions is rebuilt from the deformed centerline.
+// Regions and centerline are one coupled implicit system.
+#pragma once
+
+#include <sutura/tissue/centerline.hpp>
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/mass_spring.hpp>
+#include <sutura/tissue/mesh.hpp>
+
+#include <memory>
+#include <vector>
+
+namespace sutura::tissue {
+
+enum class LocalizedKind { kLR, kHybrid };
+
+// The region criterion: a region is the set of vertices within a geodesic
+// (edge-path) radius of a loaded vertex. It starts at `initial_radius` and
+// grows by `growth_step` while its boundary layer (the region vertices next
+// to the non-simulated ones) still moves more than `boundary_fraction` of the
+// region's peak displacement, both measured from where the vertices would be
+// if not simulated (rest for LR, rebuilt for hybrid), up to `max_radius`.
+// Vertices farther than `initial_radius` from every load that have settled
+// (within `release_tolerance` of that position, and slower than
+// release_tolerance per ms) are released.
+struct LocalizationDef {
+  double initial_radius = 4.0e-3;   // m
+  double growth_step = 2.0e-3;      // m
+  double max_radius = 16.0e-3;      // m
+  double boundary_fraction = 0.05;
+  double release_tolerance = 1.0e-6;  // m
+  int check_interval = 5;           // frames between growth / release checks
+  bool simulate_all = false;        // every vertex in one region: the localization-free reference
+};
+
+struct RegionReport {
+  int vertices = 0;       // simulated surface vertices
+  int components = 0;     // disjoint regions
+  int rebuilds = 0;       // since construction
+  bool rebuilt_this_step = false;
+  double rebuild_us = 0.0;  // wall time of the last rebuild (ordering, pattern, factorisation)
+};
+
+class LocalizedBody {
+ public:
+  // `surface` is the full surface model built from `mesh` (same vertex order).
+  LocalizedBody(const TriangleMesh& mesh, const MassSpringModel& surface, LocalizedKind kind,
+                const CenterlineDef& centerline, const LocalizationDef& localization, const IntegratorDef& integrator);
+  ~LocalizedBody();
+  LocalizedBody(LocalizedBody&&) noexcept;
+  LocalizedBody& operator=(LocalizedBody&&) noexcept;
+
+  LocalizedKind kind() const;
+  const MassSpringModel& surface() const;
+  const Centerline& centerline() const;
+  const CenterlineDef& centerlineStiffness() const;
+
+  // Full-size surface arrays (3 x n): positions, velocities, external loads.
+  const Points3& positions() const;
+  const Points3& velocities() const;
+  Points3& externalForces();
+  const Points3& centerlinePositions() const;
+
+  // One step: regions follow the loads, then the coupled solve, then rebuild.
+  StepReport step(double dt);
+
+  // Static equilibrium of the current region set under the current loads
+  // (regions are first made to cover every load). Returns the relative residual.
+  double solveStatic(double tolerance = 1e-10);
+
+  // Forces the region to exactly these vertices (tests, calibration).
+  void setRegion(const std::vector<int>& vertices);
+  const std::vector<int>& regionVertices() const;
+  const RegionReport& regionReport() const;
+
+  double kineticEnergy() const;  // J, surface points and centerline
+  double elasticEnergy() const;  // J, full surface springs at the current positions, plus centerline springs
+
+  // The surface point's position if it were not simulated: rest (LR) or rebuilt (hybrid).
+  Vec3 unsimulatedPosition(int vertex) const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// Calibration of the centerline against the full surface model (hybrid):
+//   stretch: one end clamped, axial pull on the other end ring -> stretch_stiffness;
+//   bending: both ends clamped, a load on the mid-span ring -> bending_stiffness;
+//   indentation: a point load at mid-span along the inward normal -> radial_stiffness
+//     (bisection on the hybrid's indentation with its default region).
+// Residuals are the hybrid's relative errors on the three targets afterwards.
+struct CenterlineCalibration {
+  CenterlineDef fitted;
+  double stretch_residual = 0.0, bending_residual = 0.0, indentation_residual = 0.0;
+  double full_stretch = 0.0, full_bending = 0.0, full_indentation = 0.0;  // m, targets
+};
+CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSpringModel& clamped_surface,
+                                          const LocalizationDef& localization, int node_count = 0,
+                                          double load = 1e-3);
+
+}  // namespace sutura::tissue

@@ -1,0 +1,101 @@
+#include <sutura/tissue/centerline.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace sutura::tissue {
+
+Centerline buildCenterline(const TriangleMesh& mesh, const std::vector<std::uint8_t>& surface_pinned, int node_count) {
+  const Vec3 lo = mesh.vertices.rowwise().minCoeff();
+  const Vec3 hi = mesh.vertices.rowwise().maxCoeff();
+  Eigen::Index axis_index = 0;
+  (hi - lo).maxCoeff(&axis_index);
+  Centerline line;
+  line.axis = Vec3::Unit(axis_index);
+  const double s0 = lo[axis_index], s1 = hi[axis_index];
+  Vec3 centre = 0.5 * (lo + hi);
+  centre[axis_index] = 0.0;
+  if (node_count <= 0) {
+    // A ring-structured mesh (the vessel) gets one node per ring: count the
+    // distinct axial coordinates. Otherwise one node per mean edge length.
+    std::vector<double> s_values;
+    for (int i = 0; i < mesh.vertexCount(); ++i) s_values.push_back(mesh.vertices.col(i).dot(line.axis));
+    std::sort(s_values.begin(), s_values.end());
+    int distinct = 1;
+    for (std::size_t k = 1; k < s_values.size(); ++k) distinct += s_values[k] - s_values[k - 1] > 1e-9 * (s1 - s0);
+    if (distinct <= mesh.vertexCount() / 4) {
+      node_count = distinct;
+    } else {
+      double edge_sum = 0.0;
+      const std::vector<MeshEdge> edges = buildEdges(mesh);
+      for (const MeshEdge& e : edges) edge_sum += (mesh.vertices.col(e.v1) - mesh.vertices.col(e.v0)).norm();
+      const double mean_edge = edge_sum / std::max<std::size_t>(edges.size(), 1);
+      node_count = std::max(2, static_cast<int>(std::lround((s1 - s0) / std::max(mean_edge, 1e-12))) + 1);
+    }
+  }
+  if (node_count < 2) throw InputError("centerline.node_count", "needs at least 2 nodes, got " + std::to_string(node_count));
+  line.real_count = node_count;
+  line.spacing = (s1 - s0) / (node_count - 1);
+
+  const int n = mesh.vertexCount();
+  line.binding.resize(n);
+  std::vector<int> bound_mostly(node_count, 0), bound_pinned(node_count, 0);
+  for (int i = 0; i < n; ++i) {
+    const double s = (mesh.vertices.col(i).dot(line.axis) - s0) / line.spacing;
+    int segment = std::clamp(static_cast<int>(std::floor(s)), 0, node_count - 2);
+    double w = std::clamp(s - segment, 0.0, 1.0);
+    SurfaceBinding& b = line.binding[i];
+    b.segment = segment;
+    b.weight = w;
+    const Vec3 on_axis = centre + (s0 + (segment + w) * line.spacing) * line.axis;
+    b.rest_offset = mesh.vertices.col(i) - on_axis;
+    const int nearest = w < 0.5 ? segment : segment + 1;
+    ++bound_mostly[nearest];
+    if (!surface_pinned.empty() && surface_pinned[i]) ++bound_pinned[nearest];
+  }
+
+  const bool pin_start = bound_mostly[0] > 0 && bound_pinned[0] == bound_mostly[0];
+  const bool pin_end = bound_mostly[node_count - 1] > 0 && bound_pinned[node_count - 1] == bound_mostly[node_count - 1];
+  const int total = node_count + (pin_start ? 1 : 0) + (pin_end ? 1 : 0);
+  line.rest.resize(3, total);
+  line.pinned.assign(total, 0);
+  for (int c = 0; c < node_count; ++c) line.rest.col(c) = centre + (s0 + c * line.spacing) * line.axis;
+  int next = node_count;
+  if (pin_start) {
+    line.ghost_start = next;
+    line.rest.col(next) = centre + (s0 - line.spacing) * line.axis;
+    line.pinned[0] = line.pinned[next++] = 1;
+  }
+  if (pin_end) {
+    line.ghost_end = next;
+    line.rest.col(next) = centre + (s1 + line.spacing) * line.axis;
+    line.pinned[node_count - 1] = line.pinned[next++] = 1;
+  }
+  return line;
+}
+
+void centerlineFrames(const Centerline& line, const Points3& p, std::vector<Eigen::Quaterniond>& frames) {
+  const int n = line.real_count;
+  frames.resize(n);
+  for (int c = 0; c < n; ++c) {
+    const int a = std::max(c - 1, 0), b = std::min(c + 1, n - 1);
+    const Vec3 tangent = p.col(b) - p.col(a);
+    const Vec3 rest_tangent = line.rest.col(b) - line.rest.col(a);
+    frames[c] = Eigen::Quaterniond::FromTwoVectors(rest_tangent, tangent);
+  }
+}
+
+Eigen::Quaterniond blendedFrame(const std::vector<Eigen::Quaterniond>& frames, const SurfaceBinding& b) {
+  const Eigen::Quaterniond& q0 = frames[b.segment];
+  Eigen::Quaterniond q1 = frames[b.segment + 1];
+  if (q0.dot(q1) < 0) q1.coeffs() = -q1.coeffs();  // same hemisphere: the short way round
+  Eigen::Quaterniond q;
+  q.coeffs() = (1.0 - b.weight) * q0.coeffs() + b.weight * q1.coeffs();
+  return q.normalized();
+}
+
+Vec3 rebuildPoint(const Points3& p, const std::vector<Eigen::Quaterniond>& frames, const SurfaceBinding& b) {
+  return (1.0 - b.weight) * p.col(b.segment) + b.weight * p.col(b.segment + 1) + blendedFrame(frames, b) * b.rest_offset;
+}
+
+}  // namespace sutura::tissue

@@ -1,0 +1,667 @@
+#include <sutura/tissue/localized_body.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <numeric>
+#include <queue>
+
+namespace sutura::tissue {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Mesh adjacency with rest edge lengths, for geodesic (edge-path) distances.
+struct Adjacency {
+  std::vector<std::vector<std::pair<int, double>>> neighbours;
+
+  explicit Adjacency(const MassSpringModel& surface) : neighbours(surface.nodeCount()) {
+    const SpringSet& s = surface.springs;
+    for (int e = 0; e < s.size(); ++e) {
+      neighbours[s.i[e]].emplace_back(s.j[e], s.rest_length[e]);
+      neighbours[s.j[e]].emplace_back(s.i[e], s.rest_length[e]);
+    }
+  }
+
+  // Dijkstra from every seed at once; vertices farther than `limit` stay at +inf.
+  std::vector<double> distances(const std::vector<int>& seeds, double limit) const {
+    std::vector<double> d(neighbours.size(), std::numeric_limits<double>::infinity());
+    using Item = std::pair<double, int>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    for (int s : seeds) {
+      d[s] = 0.0;
+      queue.emplace(0.0, s);
+    }
+    while (!queue.empty()) {
+      const auto [dist, v] = queue.top();
+      queue.pop();
+      if (dist > d[v]) continue;
+      for (const auto& [w, len] : neighbours[v]) {
+        const double nd = dist + len;
+        if (nd < d[w] && nd <= limit) {
+          d[w] = nd;
+          queue.emplace(nd, w);
+        }
+      }
+    }
+    return d;
+  }
+};
+
+double stiffnessProportionalDamping(const MassSpringModel& surface) {
+  for (int e = 0; e < surface.springs.size(); ++e) {
+    if (surface.springs.stiffness[e] > 0) return surface.springs.damping[e] / surface.springs.stiffness[e];
+  }
+  return 0.0;
+}
+
+}  // namespace
+
+struct LocalizedBody::Impl {
+  TriangleMesh mesh;
+  MassSpringModel surface;
+  LocalizedKind kind;
+  Centerline line;
+  CenterlineDef cdef;
+  LocalizationDef ldef;
+  IntegratorDef idef;
+  Adjacency adjacency;
+  double beta = 0.0;
+
+  Points3 X, V, F;    // full surface state
+  Points3 P, PV;      // centerline nodes (with ghosts)
+  std::vector<Eigen::Quaterniond> frames;
+
+  // Region and the coupled sub-system built for it.
+  std::vector<std::uint8_t> in_region;  // simulated: the region proper
+  std::vector<std::uint8_t> in_sub;     // in the solve: region plus its boundary layer
+  std::vector<int> region;
+  double boundary_stiffness = 0.0;      // N/m, hybrid boundary tether
+  bool forced = false;
+  double radius = 0.0;
+  std::vector<int> loaded;  // vertices with a load at the last rebuild
+  int frames_since_check = 0;
+  RegionReport report;
+  bool dirty = true;
+
+  MassSpringModel sub;
+  MassSpringState sub_state;
+  std::unique_ptr<Integrator> integrator;
+  std::vector<int> sub_vertex;     // sub node -> surface vertex (A then B), -1 for centerline
+  int region_count = 0, boundary_count = 0, centerline_offset = 0;
+  std::vector<std::pair<int, int>> radial;  // (linear spring index, surface vertex)
+
+  Impl(const TriangleMesh& m, const MassSpringModel& s, LocalizedKind k, const CenterlineDef& c,
+       const LocalizationDef& l, const IntegratorDef& i)
+      : mesh(m), surface(s), kind(k), cdef(c), ldef(l), idef(i), adjacency(s) {
+    validate(surface);
+    if (surface.nodeCount() != mesh.vertexCount()) throw InputError("LocalizedBody", "surface model and mesh differ in vertex count");
+    if (!(ldef.initial_radius > 0) || !(ldef.growth_step >= 0) || !(ldef.max_radius >= ldef.initial_radius) ||
+        !(ldef.boundary_fraction > 0) || !(ldef.release_tolerance > 0) || ldef.check_interval < 1) {
+      throw InputError("localization", "radii must satisfy 0 < initial_radius <= max_radius, growth_step >= 0, "
+                                       "boundary_fraction > 0, release_tolerance > 0, check_interval >= 1");
+    }
+    beta = stiffnessProportionalDamping(surface);
+    X = surface.rest_positions;
+    V = Points3::Zero(3, surface.nodeCount());
+    F = Points3::Zero(3, surface.nodeCount());
+    in_region.assign(surface.nodeCount(), 0);
+    in_sub.assign(surface.nodeCount(), 0);
+    radius = ldef.initial_radius;
+    // Ten times the mean edge spring: stiff against the wall, so the boundary
+    // layer follows its centerline point, yet well conditioned in the solve.
+    double k_sum = 0.0;
+    for (double k : surface.springs.stiffness) k_sum += k;
+    boundary_stiffness = 10.0 * k_sum / std::max(1, surface.springs.size());
+    if (kind == LocalizedKind::kHybrid) {
+      line = buildCenterline(mesh, surface.pinned, cdef.node_count);
+      if (!(cdef.stretch_stiffness > 0) || !(cdef.bending_stiffness > 0) || !(cdef.radial_stiffness > 0)) {
+        throw InputError("centerline", "stretch, bending and radial stiffness must be > 0 (calibrate them first)");
+      }
+      P = line.rest;
+      PV = Points3::Zero(3, line.nodeCount());
+      centerlineFrames(line, P, frames);
+    }
+    if (ldef.simulate_all) {
+      std::vector<int> all;
+      for (int v = 0; v < surface.nodeCount(); ++v) all.push_back(v);
+      forced = true;
+      rebuild(all);
+    }
+  }
+
+  Vec3 unsimulated(int v) const {
+    if (kind == LocalizedKind::kLR) return surface.rest_positions.col(v);
+    return rebuildPoint(P, frames, line.binding[v]);
+  }
+
+  std::vector<int> currentLoads() const {
+    std::vector<int> out;
+    for (int v = 0; v < F.cols(); ++v) {
+      if (F.col(v).squaredNorm() > 0.0 && !surface.pinned[v]) out.push_back(v);
+    }
+    return out;
+  }
+
+  void rebuild(const std::vector<int>& vertices) {
+    const auto t0 = Clock::now();
+    std::fill(in_region.begin(), in_region.end(), 0);
+    region.clear();
+    for (int v : vertices) {
+      if (!surface.pinned[v] && !in_region[v]) {
+        in_region[v] = 1;
+        region.push_back(v);
+      }
+    }
+    std::sort(region.begin(), region.end());
+    const int n = surface.nodeCount();
+    std::vector<int> sub_of(n, -1);
+    sub_vertex.clear();
+    for (int v : region) {
+      sub_of[v] = static_cast<int>(sub_vertex.size());
+      sub_vertex.push_back(v);
+    }
+    region_count = static_cast<int>(region.size());
+    auto touch = [&](int v) {
+      if (sub_of[v] < 0) {
+        sub_of[v] = static_cast<int>(sub_vertex.size());
+        sub_vertex.push_back(v);
+      }
+    };
+    const SpringSet& s = surface.springs;
+    std::vector<int> springs_used, hinges_used;
+    for (int e = 0; e < s.size(); ++e) {
+      if (in_region[s.i[e]] || in_region[s.j[e]]) {
+        springs_used.push_back(e);
+        touch(s.i[e]);
+        touch(s.j[e]);
+      }
+    }
+    const BendingSet& b = surface.bending;
+    for (int e = 0; e < b.size(); ++e) {
+      const auto& nd = b.nodes[e];
+      if (in_region[nd[0]] || in_region[nd[1]] || in_region[nd[2]] || in_region[nd[3]]) {
+        hinges_used.push_back(e);
+        for (int k : nd) touch(k);
+      }
+    }
+    const bool hybrid = kind == LocalizedKind::kHybrid;
+    boundary_count = static_cast<int>(sub_vertex.size()) - region_count;
+    centerline_offset = static_cast<int>(sub_vertex.size());
+    std::fill(in_sub.begin(), in_sub.end(), 0);
+    for (int v : sub_vertex) in_sub[v] = 1;
+    const int nc = hybrid ? line.nodeCount() : 0;
+    const int total = centerline_offset + nc;
+
+    sub = MassSpringModel{};
+    sub.mass.assign(total, 0.0);
+    sub.drag.assign(total, 0.0);
+    sub.pinned.assign(total, 0);
+    sub.gravity = surface.gravity;
+    sub.allow_massless = true;
+    sub.rest_positions.resize(3, total);
+    // LR: the boundary layer stays put (pinned). Hybrid: it is free but tied to
+    // its centerline point by a stiff tether, so the region's load reaches the
+    // centerline through it instead of vanishing into a pin.
+    for (int k = 0; k < centerline_offset; ++k) {
+      const int v = sub_vertex[k];
+      sub.mass[k] = surface.mass[v];
+      sub.drag[k] = surface.drag[v];
+      sub.pinned[k] = (k >= region_count && !hybrid) || surface.pinned[v] ? 1 : 0;
+      sub.rest_positions.col(k) = surface.rest_positions.col(v);
+    }
+    for (int e : springs_used) sub.springs.add(sub_of[s.i[e]], sub_of[s.j[e]], s.stiffness[e], s.rest_length[e], s.damping[e]);
+    for (int e : hinges_used) {
+      const auto& nd = b.nodes[e];
+      sub.bending.nodes.push_back({sub_of[nd[0]], sub_of[nd[1]], sub_of[nd[2]], sub_of[nd[3]]});
+      sub.bending.stiffness.push_back(b.stiffness[e]);
+      sub.bending.rest_angle.push_back(b.rest_angle[e]);
+      sub.bending.damping.push_back(b.damping[e]);
+    }
+    radial.clear();
+    if (hybrid) {
+      const int o = centerline_offset;
+      for (int c = 0; c < nc; ++c) {
+        sub.pinned[o + c] = line.pinned[c];
+        sub.rest_positions.col(o + c) = line.rest.col(c);
+      }
+      // Non-simulated surface mass rides on the centerline: total mass stays the wall mass.
+      for (int v = 0; v < n; ++v) {
+        if (sub_of[v] >= 0) continue;
+        const SurfaceBinding& bind = line.binding[v];
+        sub.mass[o + bind.segment] += (1.0 - bind.weight) * surface.mass[v];
+        sub.mass[o + bind.segment + 1] += bind.weight * surface.mass[v];
+        sub.drag[o + bind.segment] += (1.0 - bind.weight) * surface.drag[v];
+        sub.drag[o + bind.segment + 1] += bind.weight * surface.drag[v];
+      }
+      const int last = line.real_count - 1;
+      for (int c = 0; c < last; ++c) {
+        sub.springs.add(o + c, o + c + 1, cdef.stretch_stiffness, line.spacing, beta * cdef.stretch_stiffness);
+      }
+      auto addBend = [&](int a, int m, int c) {
+        sub.linear.add({o + a, o + m, o + c}, {1.0, -2.0, 1.0}, Vec3::Zero(), cdef.bending_stiffness,
+                       beta * cdef.bending_stiffness);
+      };
+      for (int c = 1; c < last; ++c) addBend(c - 1, c, c + 1);
+      if (line.ghost_start >= 0) addBend(line.ghost_start, 0, 1);
+      if (line.ghost_end >= 0) addBend(last - 1, last, line.ghost_end);
+      for (int k = 0; k < centerline_offset; ++k) {
+        const int v = sub_vertex[k];
+        if (surface.pinned[v]) continue;
+        const SurfaceBinding& bind = line.binding[v];
+        const double stiffness = k < region_count ? cdef.radial_stiffness : boundary_stiffness;
+        radial.emplace_back(sub.linear.size(), v);
+        sub.linear.add({k, o + bind.segment, o + bind.segment + 1}, {1.0, -(1.0 - bind.weight), -bind.weight},
+                       bind.rest_offset, stiffness, beta * stiffness);
+      }
+    }
+    // A centerline node with no mass left (everything bound to it simulated) and
+    // no pin still has stiffness from its springs; the implicit solve handles it.
+    sub_state = makeState(sub);
+    gather();
+    IntegratorDef def = idef;
+    integrator = std::make_unique<Integrator>(sub, def);
+    ++report.rebuilds;
+    report.rebuilt_this_step = true;
+    report.vertices = region_count;
+    report.components = countComponents();
+    report.rebuild_us = std::chrono::duration<double, std::micro>(Clock::now() - t0).count();
+    dirty = false;
+  }
+
+  int countComponents() const {
+    std::vector<std::uint8_t> seen(in_region.size(), 0);
+    int components = 0;
+    for (int v : region) {
+      if (seen[v]) continue;
+      ++components;
+      std::vector<int> stack = {v};
+      seen[v] = 1;
+      while (!stack.empty()) {
+        const int u = stack.back();
+        stack.pop_back();
+        for (const auto& [w, len] : adjacency.neighbours[u]) {
+          if (in_region[w] && !seen[w]) {
+            seen[w] = 1;
+            stack.push_back(w);
+          }
+        }
+      }
+    }
+    return components;
+  }
+
+  // Full state -> sub state (positions, velocities, boundary positions, radial offsets).
+  void gather() {
+    const bool hybrid = kind == LocalizedKind::kHybrid;
+    if (hybrid) centerlineFrames(line, P, frames);
+    for (int k = 0; k < centerline_offset; ++k) {
+      const int v = sub_vertex[k];
+      sub_state.x.col(k) = X.col(v);
+      sub_state.v.col(k) = (k < region_count || hybrid) && !surface.pinned[v] ? Vec3(V.col(v)) : Vec3::Zero();
+    }
+    if (hybrid) {
+      for (int c = 0; c < line.nodeCount(); ++c) {
+        sub_state.x.col(centerline_offset + c) = P.col(c);
+        sub_state.v.col(centerline_offset + c) = PV.col(c);
+      }
+      for (const auto& [e, v] : radial) sub.linear.offset[e] = blendedFrame(frames, line.binding[v]) * line.binding[v].rest_offset;
+    }
+    sub_state.f_ext.setZero();
+    for (int k = 0; k < region_count; ++k) sub_state.f_ext.col(k) = F.col(sub_vertex[k]);
+    if (hybrid) {
+      // A load on a non-simulated point (only between a load's arrival and the
+      // next rebuild) goes straight to its centerline point.
+      for (int v = 0; v < F.cols(); ++v) {
+        if (in_region[v] || F.col(v).squaredNorm() == 0.0) continue;
+        const SurfaceBinding& bind = line.binding[v];
+        sub_state.f_ext.col(centerline_offset + bind.segment) += (1.0 - bind.weight) * F.col(v);
+        sub_state.f_ext.col(centerline_offset + bind.segment + 1) += bind.weight * F.col(v);
+      }
+    }
+  }
+
+  void scatter() {
+    const int simulated = kind == LocalizedKind::kHybrid ? centerline_offset : region_count;
+    for (int k = 0; k < simulated; ++k) {
+      X.col(sub_vertex[k]) = sub_state.x.col(k);
+      V.col(sub_vertex[k]) = sub_state.v.col(k);
+    }
+    if (kind != LocalizedKind::kHybrid) return;
+    for (int c = 0; c < line.nodeCount(); ++c) {
+      P.col(c) = sub_state.x.col(centerline_offset + c);
+      PV.col(c) = sub_state.v.col(centerline_offset + c);
+    }
+    centerlineFrames(line, P, frames);
+    for (int v = 0; v < X.cols(); ++v) {
+      if (in_sub[v] || surface.pinned[v]) continue;
+      const SurfaceBinding& bind = line.binding[v];
+      X.col(v) = rebuildPoint(P, frames, bind);
+      V.col(v) = (1.0 - bind.weight) * PV.col(bind.segment) + bind.weight * PV.col(bind.segment + 1);
+    }
+  }
+
+  std::vector<int> ballAround(const std::vector<int>& seeds, double r) const {
+    std::vector<int> out;
+    if (seeds.empty()) return out;
+    const std::vector<double> d = adjacency.distances(seeds, r);
+    for (int v = 0; v < static_cast<int>(d.size()); ++v) {
+      if (d[v] <= r && !surface.pinned[v]) out.push_back(v);
+    }
+    return out;
+  }
+
+  // Before the solve: every load must act on simulated points.
+  void followLoads() {
+    if (forced || ldef.simulate_all) return;
+    const std::vector<int> now = currentLoads();
+    bool uncovered = false;
+    for (int v : now) uncovered |= !in_region[v];
+    if (!uncovered && !dirty) return;
+    if (now != loaded && !now.empty()) radius = std::max(radius, ldef.initial_radius);
+    loaded = now;
+    std::vector<int> target = ballAround(now, radius);
+    target.insert(target.end(), region.begin(), region.end());  // unsettled vertices stay until released
+    rebuild(target);
+  }
+
+  // After the solve, every check_interval frames: grow while the boundary still
+  // moves, release what has settled away from the loads.
+  void checkRegion(double dt, bool allow_release = true) {
+    if (forced || ldef.simulate_all || ++frames_since_check < ldef.check_interval) return;
+    frames_since_check = 0;
+    const std::vector<int> now = currentLoads();
+    double peak = 0.0, boundary = 0.0;
+    std::vector<double> offset(X.cols(), 0.0);
+    for (int v : region) {
+      offset[v] = (X.col(v) - unsimulated(v)).norm();
+      peak = std::max(peak, offset[v]);
+    }
+    for (int k = 0; k < region_count; ++k) {
+      const int v = sub_vertex[k];
+      bool on_boundary = false;
+      for (const auto& [w, len] : adjacency.neighbours[v]) on_boundary |= !in_region[w] && !surface.pinned[w];
+      if (on_boundary) boundary = std::max(boundary, offset[v]);
+    }
+    const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > ldef.release_tolerance &&
+                      radius + ldef.growth_step <= ldef.max_radius + 1e-12;
+    const std::vector<double> d = now.empty() ? std::vector<double>(X.cols(), std::numeric_limits<double>::infinity())
+                                              : adjacency.distances(now, radius);
+    std::vector<int> keep;
+    int released = 0;
+    for (int v : region) {
+      const bool near_load = d[v] <= radius;
+      const bool settled = offset[v] < ldef.release_tolerance && V.col(v).norm() * 1e-3 < ldef.release_tolerance;
+      if (near_load || !settled) {
+        keep.push_back(v);
+      } else {
+        ++released;
+      }
+    }
+    (void)dt;
+    // Release in batches (a tenth of the region, or all of it) so rebuilds stay rare.
+    const bool release = allow_release && released > 0 && (released * 10 >= static_cast<int>(region.size()) || keep.empty());
+    if (grow) {
+      radius += ldef.growth_step;
+      std::vector<int> target = ballAround(now, radius);
+      target.insert(target.end(), region.begin(), region.end());
+      rebuild(target);
+    } else if (release) {
+      if (now.empty()) radius = ldef.initial_radius;
+      rebuild(keep);
+    }
+  }
+};
+
+LocalizedBody::LocalizedBody(const TriangleMesh& mesh, const MassSpringModel& surface, LocalizedKind kind,
+                             const CenterlineDef& centerline, const LocalizationDef& localization,
+                             const IntegratorDef& integrator)
+    : impl_(std::make_unique<Impl>(mesh, surface, kind, centerline, localization, integrator)) {}
+LocalizedBody::~LocalizedBody() = default;
+LocalizedBody::LocalizedBody(LocalizedBody&&) noexcept = default;
+LocalizedBody& LocalizedBody::operator=(LocalizedBody&&) noexcept = default;
+
+LocalizedKind LocalizedBody::kind() const { return impl_->kind; }
+const MassSpringModel& LocalizedBody::surface() const { return impl_->surface; }
+const Centerline& LocalizedBody::centerline() const { return impl_->line; }
+const CenterlineDef& LocalizedBody::centerlineStiffness() const { return impl_->cdef; }
+const Points3& LocalizedBody::positions() const { return impl_->X; }
+const Points3& LocalizedBody::velocities() const { return impl_->V; }
+Points3& LocalizedBody::externalForces() { return impl_->F; }
+const Points3& LocalizedBody::centerlinePositions() const { return impl_->P; }
+const std::vector<int>& LocalizedBody::regionVertices() const { return impl_->region; }
+const RegionReport& LocalizedBody::regionReport() const { return impl_->report; }
+Vec3 LocalizedBody::unsimulatedPosition(int vertex) const { return impl_->unsimulated(vertex); }
+
+void LocalizedBody::setRegion(const std::vector<int>& vertices) {
+  impl_->forced = true;
+  impl_->rebuild(vertices);
+}
+
+StepReport LocalizedBody::step(double dt) {
+  Impl& b = *impl_;
+  b.report.rebuilt_this_step = false;
+  b.followLoads();
+  if (b.dirty || !b.integrator) b.rebuild(b.region);
+  b.gather();
+  const StepReport r = b.integrator->step(b.sub, b.sub_state, dt);
+  if (r.stable) {
+    b.scatter();
+    b.checkRegion(dt);
+  }
+  return r;
+}
+
+double LocalizedBody::solveStatic(double tolerance) {
+  Impl& b = *impl_;
+  b.followLoads();
+  if (b.dirty || !b.integrator) b.rebuild(b.region);
+  // The radial offsets follow the centerline frames, which change as it bends:
+  // a few outer passes make the frozen offsets consistent. Between passes the
+  // region grows by the same boundary criterion as in step().
+  double residual = 0.0;
+  for (int pass = 0; pass < 40; ++pass) {
+    b.gather();
+    residual = tissue::solveStatic(b.sub, b.sub_state, tolerance);
+    const Points3 before = b.X;
+    b.scatter();
+    const int rebuilds = b.report.rebuilds;
+    b.frames_since_check = b.ldef.check_interval;  // check now
+    b.checkRegion(0.0, /*release=*/false);
+    const bool grew = b.report.rebuilds != rebuilds;
+    const double change = (b.X - before).cwiseAbs().maxCoeff();
+    if (!grew && (b.kind == LocalizedKind::kLR || change <= 1e-12 * std::max(1e-9, (b.X - b.surface.rest_positions).cwiseAbs().maxCoeff()))) break;
+  }
+  b.V.setZero();
+  if (b.kind == LocalizedKind::kHybrid) b.PV.setZero();
+  return residual;
+}
+
+double LocalizedBody::kineticEnergy() const {
+  const Impl& b = *impl_;
+  double e = 0.0;
+  for (int v : b.region) e += 0.5 * b.surface.mass[v] * b.V.col(v).squaredNorm();
+  if (b.kind == LocalizedKind::kHybrid && b.integrator) {
+    for (int c = 0; c < b.line.nodeCount(); ++c) e += 0.5 * b.sub.mass[b.centerline_offset + c] * b.PV.col(c).squaredNorm();
+  }
+  return e;
+}
+
+double LocalizedBody::elasticEnergy() const {
+  const Impl& b = *impl_;
+  double e = tissue::elasticEnergy(b.surface, b.X);
+  if (b.kind == LocalizedKind::kHybrid && b.integrator) {
+    // Centerline and radial springs: the sub-system's own linear and centerline terms.
+    MassSpringModel extra;
+    extra.mass = b.sub.mass;
+    extra.drag = b.sub.drag;
+    extra.pinned = b.sub.pinned;
+    extra.rest_positions = b.sub.rest_positions;
+    extra.linear = b.sub.linear;
+    for (int e2 = 0; e2 < b.sub.springs.size(); ++e2) {
+      if (b.sub.springs.i[e2] >= b.centerline_offset) {
+        extra.springs.add(b.sub.springs.i[e2], b.sub.springs.j[e2], b.sub.springs.stiffness[e2],
+                          b.sub.springs.rest_length[e2], 0.0);
+      }
+    }
+    e += tissue::elasticEnergy(extra, b.sub_state.x);
+  }
+  return e;
+}
+
+}  // namespace sutura::tissue
+
+namespace sutura::tissue {
+
+namespace {
+
+// The free vertices nearest a plane normal to the axis at parameter `s` (m along the axis).
+std::vector<int> verticesNearPlane(const MassSpringModel& surface, const Vec3& axis, double s) {
+  double best = std::numeric_limits<double>::infinity();
+  for (int v = 0; v < surface.nodeCount(); ++v) {
+    if (!surface.pinned[v]) best = std::min(best, std::abs(surface.rest_positions.col(v).dot(axis) - s));
+  }
+  std::vector<int> out;
+  for (int v = 0; v < surface.nodeCount(); ++v) {
+    if (!surface.pinned[v] && std::abs(surface.rest_positions.col(v).dot(axis) - s) <= best + 1e-9) out.push_back(v);
+  }
+  return out;
+}
+
+// A centerline alone (no surface), for the stretch and bending fits.
+MassSpringModel centerlineOnly(const Centerline& line, double k_stretch, double k_bend, bool pin_far_end) {
+  MassSpringModel m;
+  const int n = line.nodeCount(), last = line.real_count - 1;
+  m.mass.assign(n, 1e-6);
+  m.drag.assign(n, 0.0);
+  m.pinned.assign(n, 0);
+  m.rest_positions = line.rest;
+  m.pinned[0] = 1;
+  if (line.ghost_start >= 0) m.pinned[line.ghost_start] = 1;
+  if (pin_far_end) {
+    m.pinned[last] = 1;
+    if (line.ghost_end >= 0) m.pinned[line.ghost_end] = 1;
+  }
+  for (int c = 0; c < last; ++c) m.springs.add(c, c + 1, k_stretch, line.spacing, 0.0);
+  auto bend = [&](int a, int b, int c) { m.linear.add({a, b, c}, {1.0, -2.0, 1.0}, Vec3::Zero(), k_bend, 0.0); };
+  for (int c = 1; c < last; ++c) bend(c - 1, c, c + 1);
+  if (line.ghost_start >= 0) bend(line.ghost_start, 0, 1);
+  if (pin_far_end && line.ghost_end >= 0) bend(last - 1, last, line.ghost_end);
+  return m;
+}
+
+}  // namespace
+
+CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSpringModel& clamped_surface,
+                                          const LocalizationDef& localization, int node_count, double load) {
+  CenterlineCalibration out;
+  const Centerline line = buildCenterline(mesh, clamped_surface.pinned, node_count);
+  const Vec3 axis = line.axis;
+  const double s_lo = line.rest.col(0).dot(axis), s_hi = line.rest.col(line.real_count - 1).dot(axis);
+  const int mid = (line.real_count - 1) / 2;
+
+  // 1. Stretch: free the far end, pull its end vertices along the axis.
+  {
+    MassSpringModel free_end = clamped_surface;
+    std::vector<int> far;
+    for (int v = 0; v < free_end.nodeCount(); ++v) {
+      if (free_end.pinned[v] && free_end.rest_positions.col(v).dot(axis) > 0.5 * (s_lo + s_hi)) {
+        free_end.pinned[v] = 0;
+        far.push_back(v);
+      }
+    }
+    if (far.empty()) throw InputError("calibration", "the surface needs both ends clamped");
+    MassSpringState st = makeState(free_end);
+    for (int v : far) st.f_ext.col(v) = (load / far.size()) * axis;
+    tissue::solveStatic(free_end, st, 1e-11);
+    double elongation = 0.0;
+    for (int v : far) elongation += (st.x.col(v) - free_end.rest_positions.col(v)).dot(axis) / far.size();
+    out.full_stretch = elongation;
+    out.fitted.stretch_stiffness = load * (line.real_count - 1) / elongation;
+    MassSpringModel chain = centerlineOnly(line, out.fitted.stretch_stiffness, 1.0, false);
+    MassSpringState cs = makeState(chain);
+    cs.f_ext.col(line.real_count - 1) = load * axis;
+    tissue::solveStatic(chain, cs, 1e-12);
+    const double chain_elongation = (cs.x.col(line.real_count - 1) - chain.rest_positions.col(line.real_count - 1)).dot(axis);
+    out.stretch_residual = chain_elongation / elongation - 1.0;
+  }
+
+  // 2. Bending: both ends clamped, a load across the mid-span ring.
+  const Vec3 lateral = axis.unitOrthogonal();
+  const std::vector<int> ring = verticesNearPlane(clamped_surface, axis, line.rest.col(mid).dot(axis));
+  {
+    MassSpringState st = makeState(clamped_surface);
+    for (int v : ring) st.f_ext.col(v) = (-load / ring.size()) * lateral;
+    tissue::solveStatic(clamped_surface, st, 1e-11);
+    double deflection = 0.0;
+    for (int v : ring) deflection -= (st.x.col(v) - clamped_surface.rest_positions.col(v)).dot(lateral) / ring.size();
+    out.full_bending = deflection;
+    // Start from the thin tube's EI = EA r^2 / 2 (EA = k_s * spacing) and correct:
+    // deflection scales as 1/k in the linear range, so two or three passes fit it.
+    double radius = 0.0;
+    for (const SurfaceBinding& b : line.binding) radius += b.rest_offset.norm() / line.binding.size();
+    double k = out.fitted.stretch_stiffness * radius * radius / (2.0 * line.spacing * line.spacing);
+    for (int pass = 0; pass < 4; ++pass) {
+      MassSpringModel chain = centerlineOnly(line, out.fitted.stretch_stiffness, k, true);
+      MassSpringState cs = makeState(chain);
+      cs.f_ext.col(mid) = -load * lateral;
+      tissue::solveStatic(chain, cs, 1e-12);
+      const double chain_deflection = -(cs.x.col(mid) - chain.rest_positions.col(mid)).dot(lateral);
+      k *= chain_deflection / deflection;
+    }
+    out.fitted.bending_stiffness = k;
+  }
+
+  // 3. Indentation: a point load at mid-span along the inward normal.
+  const Points3 normals = vertexNormals(mesh.vertices, mesh.triangles);
+  int probe = ring.front();
+  for (int v : ring) {
+    if (clamped_surface.rest_positions.col(v).dot(lateral) > clamped_surface.rest_positions.col(probe).dot(lateral)) probe = v;
+  }
+  const Vec3 inward = -normals.col(probe);
+  {
+    MassSpringState st = makeState(clamped_surface);
+    st.f_ext.col(probe) = load * inward;
+    tissue::solveStatic(clamped_surface, st, 1e-11);
+    out.full_indentation = (st.x.col(probe) - clamped_surface.rest_positions.col(probe)).dot(inward);
+  }
+  IntegratorDef idef;
+  auto hybridIndentation = [&](double k_radial) {
+    CenterlineDef def = out.fitted;
+    def.node_count = line.real_count;
+    def.radial_stiffness = k_radial;
+    LocalizedBody body(mesh, clamped_surface, LocalizedKind::kHybrid, def, localization, idef);
+    body.externalForces().col(probe) = load * inward;
+    body.solveStatic(1e-11);
+    return (body.positions().col(probe) - clamped_surface.rest_positions.col(probe)).dot(inward);
+  };
+  // Stiffer radial springs indent less: bisect log(k) over [1e-4, 10] mean edge
+  // stiffnesses to a 2% bracket. If even the softest is too stiff (the region
+  // cannot hold the long-range ovalisation), the softest is the fit and the
+  // residual says by how much.
+  double k_edge = 0.0;
+  for (double k : clamped_surface.springs.stiffness) k_edge += k / clamped_surface.springs.size();
+  double lo = 1e-4 * k_edge, hi = 10.0 * k_edge;
+  while (hi / lo > 1.02) {
+    const double k = std::sqrt(lo * hi);
+    (hybridIndentation(k) > out.full_indentation ? lo : hi) = k;
+  }
+  out.fitted.radial_stiffness = std::sqrt(lo * hi);
+  out.fitted.node_count = line.real_count;
+  out.indentation_residual = hybridIndentation(out.fitted.radial_stiffness) / out.full_indentation - 1.0;
+
+  // Bending cross-check with the whole hybrid: its regions around the ring load.
+  {
+    LocalizedBody body(mesh, clamped_surface, LocalizedKind::kHybrid, out.fitted, localization, idef);
+    for (int v : ring) body.externalForces().col(v) = (-load / ring.size()) * lateral;
+    body.solveStatic(1e-11);
+    double deflection = 0.0;
+    for (int v : ring) deflection -= (body.positions().col(v) - clamped_surface.rest_positions.col(v)).dot(lateral) / ring.size();
+    out.bending_residual = deflection / out.full_bending - 1.0;
+  }
+  return out;
+}
+
+}  // namespace sutura::tissue
