@@ -203,7 +203,7 @@ int main(int argc, char** argv) {
     std::printf("| for comparison: edge links only (no bending constraints), kLST = 1, wall mass | %s mm (%s) |\n",
                 std::isfinite(s.deflection) ? mm(s.deflection).c_str() : "non-finite", s.converged ? "converged" : "not converged");
   }
-  std::printf("| fit residual | %s |\n", pct(fit.residual_relative).c_str());
+  std::printf("| fit residual (fixed point - reference) / reference | %.2e |\n", fit.residual_relative);
   std::printf("| evaluations, time | %d, %.1f s |\n", fit.evaluations, fit_s);
   std::printf("| dynamic check, %d frames | %s, %s mm, vs reference %s |\n\n", frames, toString(fit_check.settling),
               fit_check.settling == Settling::kNonFinite ? "-" : mm(fit_check.deflection).c_str(),
