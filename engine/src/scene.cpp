@@ -297,6 +297,28 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
                                                         std::to_string(static_cast<int>(scene.tissue.model)));
   }
   tissue::validate(scene.tissue.integrator, tissue.field("integrator").str());
+  {
+    const FieldPath l = tissue.field("localization");
+    const tissue::LocalizationDef& d = scene.tissue.localization;
+    checkFinite(d.initial_radius, l.field("initial_radius"), "m");
+    if (!(d.initial_radius > 0)) throw InputError(l.field("initial_radius").str(), "must be > 0, got " + formatNumber(d.initial_radius) + " m");
+    checkNonNegative(d.growth_step, l.field("growth_step"), "m");
+    checkFinite(d.max_radius, l.field("max_radius"), "m");
+    if (!(d.max_radius >= d.initial_radius))
+      throw InputError(l.field("max_radius").str(), "must be >= initial_radius, got " + formatNumber(d.max_radius) + " m");
+    checkFinite(d.boundary_fraction, l.field("boundary_fraction"), "");
+    if (!(d.boundary_fraction > 0)) throw InputError(l.field("boundary_fraction").str(), "must be > 0, got " + formatNumber(d.boundary_fraction));
+    checkFinite(d.release_tolerance, l.field("release_tolerance"), "m");
+    if (!(d.release_tolerance > 0)) throw InputError(l.field("release_tolerance").str(), "must be > 0, got " + formatNumber(d.release_tolerance) + " m");
+    if (d.check_interval < 1) throw InputError(l.field("check_interval").str(), "must be >= 1, got " + std::to_string(d.check_interval));
+    const FieldPath c = tissue.field("centerline");
+    const tissue::CenterlineDef& cd = scene.tissue.centerline;
+    if (cd.node_count < 0 || cd.node_count == 1)
+      throw InputError(c.field("node_count").str(), "must be 0 (automatic) or >= 2, got " + std::to_string(cd.node_count));
+    checkNonNegative(cd.stretch_stiffness, c.field("stretch_stiffness"), "N/m");
+    checkNonNegative(cd.bending_stiffness, c.field("bending_stiffness"), "N/m");
+    checkNonNegative(cd.radial_stiffness, c.field("radial_stiffness"), "N/m");
+  }
   const FieldPath pins = tissue.field("pins");
   for (std::size_t i = 0; i < scene.tissue.pins.size(); ++i) checkPin(scene.tissue.pins[i], pins.index(i));
 
@@ -566,9 +588,33 @@ PinDef readPin(const json& j, const std::string& where) {
   return pin;
 }
 
+void readLocalization(const json& j, const std::string& where, tissue::LocalizationDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"initial_radius", "growth_step", "max_radius", "boundary_fraction", "release_tolerance",
+                               "check_interval", "simulate_all"});
+  optional(j, where, "initial_radius", d.initial_radius, numberIn("m"));
+  optional(j, where, "growth_step", d.growth_step, numberIn("m"));
+  optional(j, where, "max_radius", d.max_radius, numberIn("m"));
+  optional(j, where, "boundary_fraction", d.boundary_fraction, numberIn(""));
+  optional(j, where, "release_tolerance", d.release_tolerance, numberIn("m"));
+  optional(j, where, "check_interval", d.check_interval, kInt);
+  optional(j, where, "simulate_all", d.simulate_all, kBool);
+}
+
+void readCenterline(const json& j, const std::string& where, tissue::CenterlineDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"node_count", "stretch_stiffness", "bending_stiffness", "radial_stiffness"});
+  optional(j, where, "node_count", d.node_count, kInt);
+  optional(j, where, "stretch_stiffness", d.stretch_stiffness, numberIn("N/m"));
+  optional(j, where, "bending_stiffness", d.bending_stiffness, numberIn("N/m"));
+  optional(j, where, "radial_stiffness", d.radial_stiffness, numberIn("N/m"));
+}
+
 void readTissue(const json& j, const std::string& where, const std::string& base_dir, TissueDef& tissue) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"mesh", "material", "model", "integrator", "pins"});
+  Reader::checkKeys(j, where, {"mesh", "material", "model", "integrator", "pins", "localization", "centerline"});
+  if (const json* l = Reader::find(j, "localization")) readLocalization(*l, where + "/localization", tissue.localization);
+  if (const json* c = Reader::find(j, "centerline")) readCenterline(*c, where + "/centerline", tissue.centerline);
   if (const json* mesh = Reader::find(j, "mesh")) readMesh(*mesh, where + "/mesh", base_dir, tissue);
   if (const json* material = Reader::find(j, "material")) readMaterial(*material, where + "/material", tissue.material);
   optional(j, where, "model", tissue.model,

@@ -1,10 +1,12 @@
 #include <sutura/engine/world.hpp>
 
 #include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/surface_model.hpp>
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <random>
 #include <string>
 
@@ -148,11 +150,32 @@ struct World::Impl {
   }
 
   static tissue::MassSpringModel buildModel(const SceneDef& scene, const tissue::TriangleMesh& mesh) {
-    if (scene.tissue.model != ModelKind::kSurface) {
-      throw InputError("/tissue/model", std::string("model \"") + toString(scene.tissue.model) +
-                                            "\" is not available in this build; use \"surface\"");
-    }
     return tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity);
+  }
+
+  // LR and hybrid scenes simulate through a LocalizedBody; the surface model
+  // above stays the constant description of the wall.
+  std::optional<tissue::LocalizedBody> localized;
+  tissue::CenterlineCalibration calibration;
+
+  void buildLocalized() {
+    if (scene.tissue.model == ModelKind::kSurface) return;
+    const bool hybrid = scene.tissue.model == ModelKind::kHybrid;
+    tissue::CenterlineDef centerline = scene.tissue.centerline;
+    if (hybrid && (centerline.stretch_stiffness == 0 || centerline.bending_stiffness == 0 || centerline.radial_stiffness == 0)) {
+      try {
+        calibration = tissue::calibrateCenterline(mesh, model, scene.tissue.localization, centerline.node_count);
+      } catch (const InputError& e) {
+        throw InputError("/tissue/centerline", std::string("cannot calibrate (") + e.what() +
+                                                   "); clamp both ends or give stretch_, bending_ and radial_stiffness");
+      }
+      if (centerline.stretch_stiffness == 0) centerline.stretch_stiffness = calibration.fitted.stretch_stiffness;
+      if (centerline.bending_stiffness == 0) centerline.bending_stiffness = calibration.fitted.bending_stiffness;
+      if (centerline.radial_stiffness == 0) centerline.radial_stiffness = calibration.fitted.radial_stiffness;
+      centerline.node_count = calibration.fitted.node_count;
+    }
+    localized.emplace(mesh, model, hybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR, centerline,
+                      scene.tissue.localization, scene.tissue.integrator);
   }
 
   explicit Impl(const SceneDef& def)
@@ -161,7 +184,9 @@ struct World::Impl {
         model(buildModel(scene, mesh)),
         state(tissue::makeState(model)),
         integrator(model, scene.tissue.integrator),
-        loads(resolveLoads(scene, mesh, model.pinned)) {}
+        loads(resolveLoads(scene, mesh, model.pinned)) {
+    buildLocalized();
+  }
 
   void applyLoads(double t) {
     state.f_ext.setZero();
@@ -171,6 +196,28 @@ struct World::Impl {
       for (std::size_t k = 0; k < load.vertices.size(); ++k) state.f_ext.col(load.vertices[k]) += factor * load.force_at_full[k];
     }
     for (const auto& [vertex, force] : user_loads) state.f_ext.col(vertex) += force;
+    if (localized) localized->externalForces() = state.f_ext;
+  }
+
+  tissue::StepReport solve(double dt) {
+    if (!localized) return integrator.step(model, state, dt);
+    const tissue::StepReport r = localized->step(dt);
+    if (r.stable) {
+      state.x = localized->positions();
+      state.v = localized->velocities();
+      state.time += dt;
+      const tissue::RegionReport& region = localized->regionReport();
+      if (region.rebuilt_this_step) {
+        Event e;
+        e.time = state.time;
+        e.kind = EventKind::kRegionRebuilt;
+        e.where = region.vertices;
+        e.detail = std::to_string(region.vertices) + " vertices in " + std::to_string(region.components) +
+                   " region(s), rebuilt in " + std::to_string(region.rebuild_us) + " us";
+        events.push_back(std::move(e));
+      }
+    }
+    return r;
   }
 };
 
@@ -199,7 +246,7 @@ bool World::step(double dt) {
   w.profile.stages.push_back({"loads", microsecondsSince(stage_start)});
 
   stage_start = Clock::now();
-  const tissue::StepReport report = w.integrator.step(w.model, w.state, dt);
+  const tissue::StepReport report = w.solve(dt);
   w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
 
   const double t_end = w.state.time + (report.stable ? 0.0 : dt);
@@ -255,8 +302,12 @@ ForceReadout World::forces() const {
   return out;
 }
 
-double World::kineticEnergy() const { return tissue::kineticEnergy(impl_->model, impl_->state.v); }
-double World::elasticEnergy() const { return tissue::elasticEnergy(impl_->model, impl_->state.x); }
+double World::kineticEnergy() const {
+  return impl_->localized ? impl_->localized->kineticEnergy() : tissue::kineticEnergy(impl_->model, impl_->state.v);
+}
+double World::elasticEnergy() const {
+  return impl_->localized ? impl_->localized->elasticEnergy() : tissue::elasticEnergy(impl_->model, impl_->state.x);
+}
 double World::maxDisplacement() const {
   return (impl_->state.x - impl_->model.rest_positions).colwise().norm().maxCoeff();
 }

@@ -3,7 +3,9 @@
 // the default documented there.
 #pragma once
 
+#include <sutura/tissue/centerline.hpp>
 #include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/material.hpp>
 #include <sutura/tissue/vessel.hpp>
 
@@ -39,6 +41,8 @@ struct TissueDef {
   ModelKind model = ModelKind::kSurface;
   tissue::IntegratorDef integrator;
   std::vector<PinDef> pins;
+  tissue::LocalizationDef localization;  // lr and hybrid
+  tissue::CenterlineDef centerline;      // hybrid; zero stiffnesses are calibrated at build
 };
 
 // A scripted load in newtons.
