@@ -143,14 +143,14 @@ std::vector<ToolShape> toolsAt(const Scene& s, int step, const std::vector<Capsu
   return tools;
 }
 
-// Breathing (5 um radial) and noise (2 um): every vertex moves every step.
-std::vector<Points3> tissueFrames(const tissue::TriangleMesh& mesh) {
+// Breathing (radial, `amplitude`) and noise (2 um): every vertex moves every step.
+std::vector<Points3> tissueFrames(const tissue::TriangleMesh& mesh, double amplitude = 5e-6) {
   std::mt19937 rng(1);
   std::normal_distribution<double> noise(0.0, 2e-6);
   std::vector<Points3> frames;
   for (int f = 0; f < kFrames; ++f) {
     Points3 p = mesh.vertices;
-    const double breathe = 5e-6 * std::sin(2 * kPi * f / kFrames);
+    const double breathe = amplitude * std::sin(2 * kPi * f / kFrames);
     for (int v = 0; v < p.cols(); ++v) {
       Vec3 radial(p(0, v), p(1, v), 0);
       if (radial.norm() > 1e-9) radial.normalize();
@@ -174,13 +174,14 @@ double median(std::vector<double> v) { return percentile(std::move(v), 0.5); }
 
 struct Counts {
   double pairs = 0, pair_triangles = 0, patches_refit = 0, fcl_candidates = 0, cull_candidates = 0,
-         kernel_calls = 0, contacts = 0, touching = 0;
+         kernel_calls = 0, contacts = 0, touching = 0, rebases = 0;
 };
 
 struct CaseDef {
   std::string name;
   bool refined;
   Scene scene;
+  bool moving = false;  // 0.2 mm breathing instead of 5 um
 };
 
 struct RunResult {
@@ -235,6 +236,7 @@ RunResult runCase(const CaseDef& c, const tissue::TriangleMesh& mesh, const std:
     counts.pair_triangles += pr.pair_triangles;
     counts.patches_refit += pr.patches_refit;
     counts.fcl_candidates += pr.fcl_candidates;
+    counts.rebases += pr.rebases;
     counts.cull_candidates += pr.cull_candidates;
     counts.kernel_calls += pr.kernel_calls;
     counts.contacts += pr.contacts;
@@ -248,7 +250,7 @@ RunResult runCase(const CaseDef& c, const tissue::TriangleMesh& mesh, const std:
   }
   for (double* v : {&counts.pairs, &counts.pair_triangles, &counts.patches_refit, &counts.fcl_candidates,
                     &counts.cull_candidates,
-                    &counts.kernel_calls, &counts.contacts, &counts.touching})
+                    &counts.kernel_calls, &counts.contacts, &counts.touching, &counts.rebases})
     *v /= kSteps;
   r.counts = counts;
   return r;
@@ -275,22 +277,26 @@ int main() {
   const tissue::TriangleMesh coarse = tissue::makeVessel();
   const tissue::TriangleMesh fine = tissue::makeVessel({3e-3, 60e-3, 113, 40});
   const std::vector<Points3> coarse_frames = tissueFrames(coarse), fine_frames = tissueFrames(fine);
+  // 0.2 mm breathing over 32 steps: up to 40 um per step, past both slacks in turn.
+  const std::vector<Points3> moving_frames = tissueFrames(coarse, 0.2e-3);
 
   const double pen = 0.05e-3;
   const Scene touch{needleTipAt(pen, 30e-3), bladeCornerAt(pen, 34e-3, 0.0)};
   const Scene near{shifted(touch.X_WN, Vec3(0.6e-3, 0, 0)), shifted(touch.X_WB, Vec3(0.6e-3, 0, 0))};
   // The blade stays 1 mm clear of the wall while the needle lies along it.
-  const Scene along{needleAlongWall(0.1e-3), shifted(bladeCornerAt(0.0, 40e-3, kPi), Vec3(-1e-3, 0, 0))};
+  const Scene along{needleAlongWall(0.05e-3), shifted(bladeCornerAt(0.0, 40e-3, kPi), Vec3(-1e-3, 0, 0))};
   const std::vector<CaseDef> cases = {
       {"near (0.6 mm clear)", false, near},  {"touching one patch", false, touch},
       {"needle along the wall", false, along}, {"near (0.6 mm clear), 4x refined", true, near},
-      {"touching one patch, 4x refined", true, touch}, {"needle along the wall, 4x refined", true, along}};
+      {"touching one patch, 4x refined", true, touch}, {"needle along the wall, 4x refined", true, along},
+      {"touching one patch, wall breathing 0.2 mm", false, touch, true}};
 
   std::vector<std::vector<RunResult>> results(cases.size());
   for (int run = 0; run < kRuns; ++run) {
     for (std::size_t i = 0; i < cases.size(); ++i) {
       const bool f = cases[i].refined;
-      results[i].push_back(runCase(cases[i], f ? fine : coarse, f ? fine_frames : coarse_frames));
+      results[i].push_back(
+          runCase(cases[i], f ? fine : coarse, cases[i].moving ? moving_frames : f ? fine_frames : coarse_frames));
       std::cerr << "run " << run << " " << cases[i].name << ": total median " << fmt(results[i].back().med[5], 2)
                 << " us\n";
     }
@@ -322,8 +328,11 @@ int main() {
      << "its arc centre, swept over the rotation with `rigidSweep`; a 10 x 3 x 0.3 mm blade box sliding 20 um. "
      << "Contact margin " << fmt(kMargin * 1e3, 1) << " mm; patches of at most 48 triangles. "
      << "Cases: *touching one patch*: the needle tip and the blade's corner each pressed 0.05 mm into the wall "
-     << "(4 mm apart); *near*: the same poses 0.6 mm clear of the wall; *needle along the wall*: the arc in a "
-     << "plane through the axis, its middle pressed 0.1 mm into the outer wall, the blade 1 mm clear.\n\n"
+     << "(4 mm apart); *near*: the same poses 0.6 mm clear of the wall; *needle along the wall*: the needle "
+     << "wrapped around the vessel in the plane tilted acos(sqrt(3/5)) = 39 deg from the cross-section, where "
+     << "the wall's ellipse has the needle's 5 mm curvature, its middle pressed 0.05 mm into the outer wall; "
+     << "the blade 1 mm clear. The last case breathes the wall 0.2 mm (up to 40 um per step), so FCL trees "
+     << "refit and the broad phase rebases.\n\n"
      << "Each case runs " << kWarmup << " warm-up steps and " << kSteps << " timed steps, " << kRuns
      << " times (runs interleaved over the cases); every figure is the median over the " << kRuns
      << " runs of that run's per-step median or 99th percentile. Times in microseconds. *stage* is "
@@ -349,18 +358,23 @@ int main() {
      << "phase paired with a tool shape (what the broad phase alone would leave). *FCL cull*: triangles whose box "
      << "meets the shape's box inflated by the margin, found by descending each paired patch's "
      << "`fcl::BVHModel<AABB>` (the same test `findContacts` applies to every triangle, so the candidates are "
-     << "exactly brute force's). *kernels*: exact kernels run (box candidates also pass the box's own "
-     << "separating axes first). *contacts*: within the margin; *touching*: signed distance <= 0. *FCL trees "
-     << "refit*: patch trees refit (lazily, only when paired and stale).\n\n"
-     << "| case | pairs | pair triangles | FCL trees refit | FCL cull | kernels | contacts | touching | "
-        "cull / contacts |\n"
-     << "|---|---|---|---|---|---|---|---|---|\n";
+     << "exactly brute force's); *FCL leaves*: what the trees return for that box grown by the 50 um "
+     << "`cull_slack` (trees are refit only when a vertex has moved further), before the re-check against the "
+     << "current triangle box. *kernels*: exact kernels run: candidates that pass a conservative pre-test "
+     << "(boxes: the box's axes and the triangle normal; spheres and capsules: the triangle's bounding sphere "
+     << "and plane, each with the margin), which never rejects a triangle within the margin. *contacts*: within the margin; *touching*: signed distance <= 0. *FCL trees refit*: per "
+     << "step. *rebases*: fraction of steps that recomputed every patch's reference box.\n\n"
+     << "| case | pairs | pair triangles | FCL trees refit | FCL leaves | FCL cull | kernels | contacts | touching | "
+        "cull / contacts | rebases |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const Counts& c = results[i].back().counts;
     md << "| " << cases[i].name << " | " << fmt(c.pairs) << " | " << fmt(c.pair_triangles) << " | "
-       << fmt(c.patches_refit) << " | " << fmt(c.cull_candidates) << " | " << fmt(c.kernel_calls) << " | "
+       << fmt(c.patches_refit, 2) << " | " << fmt(c.fcl_candidates) << " | " << fmt(c.cull_candidates) << " | "
+       << fmt(c.kernel_calls) << " | "
        << fmt(c.contacts) << " | " << fmt(c.touching) << " | "
-       << (c.contacts > 0 ? fmt(c.cull_candidates / c.contacts, 2) : std::string("-")) << " |\n";
+       << (c.contacts > 0 ? fmt(c.cull_candidates / c.contacts, 2) : std::string("-")) << " | " << fmt(c.rebases, 3)
+       << " |\n";
   }
 
   // Targets, each judged on the median over runs.

@@ -136,6 +136,7 @@ struct Proxy {
   Aabb fat;          // the leaf's volume in the tree: bounds inflated by the slack
   btDbvtNode* leaf = nullptr;
   int user_id = -1;
+  double slack = 0.0;  // m
   std::uint32_t generation = 0;
   ProxyKind kind = ProxyKind::kTool;
   bool alive = false;
@@ -172,8 +173,9 @@ BroadPhase::~BroadPhase() = default;
 BroadPhase::BroadPhase(BroadPhase&&) noexcept = default;
 BroadPhase& BroadPhase::operator=(BroadPhase&&) noexcept = default;
 
-ProxyId BroadPhase::createProxy(ProxyKind kind, const Aabb& bounds, int user_id) {
+ProxyId BroadPhase::createProxy(ProxyKind kind, const Aabb& bounds, int user_id, std::optional<double> slack) {
   checkBounds(bounds);
+  if (slack) validate(BroadPhaseDef{*slack});
   int index;
   if (!impl_->free_slots.empty()) {
     index = impl_->free_slots.back();
@@ -184,7 +186,8 @@ ProxyId BroadPhase::createProxy(ProxyKind kind, const Aabb& bounds, int user_id)
   }
   Proxy& p = impl_->proxies[index];
   p.bounds = bounds;
-  p.fat = bounds.inflated(impl_->def.slack);
+  p.slack = slack.value_or(impl_->def.slack);
+  p.fat = bounds.inflated(p.slack);
   p.kind = kind;
   p.user_id = user_id;
   p.alive = true;
@@ -199,7 +202,7 @@ void BroadPhase::moveProxy(ProxyId id, const Aabb& bounds) {
   Proxy& p = impl_->get(id);
   p.bounds = bounds;
   if (p.fat.contains(bounds)) return;  // still inside its slack box: the tree is still right
-  p.fat = bounds.inflated(impl_->def.slack);
+  p.fat = bounds.inflated(p.slack);
   btDbvtVolume v = toVolume(p.fat);
   impl_->tree(p.kind).update(p.leaf, v);
   ++impl_->reinsertions;

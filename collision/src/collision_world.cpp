@@ -79,7 +79,9 @@ struct Patch {
   std::uint64_t revision = 0;   // bumped on each rebuild
   ProxyId proxy;
   bool alive = false;
-  Aabb bounds;
+  Aabb ref_box;                // its vertices' box at the last rebase; the proxy is this + inflation
+  Aabb exact;                  // this step's box, fattened by the step's motion (computed on demand)
+  std::uint64_t exact_at = 0;  // positions revision `exact` belongs to
 };
 
 void checkShape(const Shape& shape, int i) {
@@ -134,6 +136,29 @@ bool boxSeparated(const BoxAxes& b, const Vec3& a, const Vec3& v1, const Vec3& v
   return std::abs(nu.dot(b.c - a)) > r + b.reach;
 }
 
+// The same idea for spheres and capsules (a sphere is a zero-length segment): every
+// triangle point lies within rho of the centroid c, so dist(segment, triangle) >=
+// dist(segment, c) - rho; and a segment whose ends both lie beyond radius + margin on
+// one side of the triangle's plane is farther than that too. Either rejects a
+// candidate without the ~0.2 us kernel.
+struct SegmentReach {
+  Vec3 a, b;
+  double reach;  // radius + margin + allowance
+};
+bool segmentSeparated(const SegmentReach& s, const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+  const Vec3 c = (p0 + p1 + p2) / 3.0;
+  const double rho = std::sqrt(std::max({(p0 - c).squaredNorm(), (p1 - c).squaredNorm(), (p2 - c).squaredNorm()}));
+  const Vec3 ab = s.b - s.a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0.0 ? std::clamp((c - s.a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  if ((c - (s.a + t * ab)).norm() - rho > s.reach) return true;
+  const Vec3 n = (p1 - p0).cross(p2 - p0);
+  const double len = n.norm();
+  if (!(len > 0.0)) return false;  // degenerate: let the kernel report it
+  const double da = n.dot(s.a - p0) / len, db = n.dot(s.b - p0) / len;
+  return (da > s.reach && db > s.reach) || (da < -s.reach && db < -s.reach);
+}
+
 }  // namespace
 
 struct CollisionWorld::Impl {
@@ -141,34 +166,66 @@ struct CollisionWorld::Impl {
   BroadPhase broad;
   std::vector<Triangle> triangles;
   Points3 p_WV;                 // positions at the last refit (the next step's start)
-  Points3 spare;                // the other half of a double buffer: refit writes here, then swaps
+  Points3 spare;                // after a refit: the positions before it (the step's start)
+  Points3 ref;                  // positions at the last rebase
+  double inflation = 0.0;       // m; patch proxies are ref_box grown by this
+  double last_drift = 0.0;      // m; D of the last refit, largest coordinate drift from ref
+  std::int64_t rebases = 0;
+  std::vector<Aabb> tool_boxes;  // exact tool proxy boxes of this step
+  std::vector<ProxyPair> raw_pairs;
   std::uint64_t positions_revision = 1;
   std::vector<Patch> patches;
   std::vector<int> patch_of;    // triangle -> patch
   std::vector<ProxyId> tool_proxies;
   // Scratch reused every step: no allocation in the steady state.
-  Eigen::ArrayXd motion_xyz;     // squared motion per coordinate
-  std::vector<double> motion2;   // squared motion per vertex
   std::vector<fcl::Vector3d> local_points;
   std::vector<int> stack;
   std::vector<int> candidates;
-  // Every live patch's vertex ids back to back (CSR), so the per-step box pass
-  // streams one array instead of chasing one vector per patch.
-  std::vector<int> csr_patch, csr_offset, csr_vertex;
+  explicit Impl(const CollisionWorldDef& d) : def(d), broad(BroadPhaseDef{d.broad_phase_slack}) {}
 
-  void rebuildCsr() {
-    csr_patch.clear();
-    csr_offset.assign(1, 0);
-    csr_vertex.clear();
-    for (int p = 0; p < static_cast<int>(patches.size()); ++p) {
-      if (!patches[p].alive) continue;
-      csr_patch.push_back(p);
-      csr_vertex.insert(csr_vertex.end(), patches[p].vertices.begin(), patches[p].vertices.end());
-      csr_offset.push_back(static_cast<int>(csr_vertex.size()));
+  // The patch's box this step: its vertices' box grown by their largest motion in the
+  // last refit (Euclidean), so it holds the patch at every instant of the step.
+  Aabb exactBox(const Patch& patch) const {
+    using A2 = Eigen::Array2d;  // (x, y) in one SSE register, z beside it
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    const double* x = p_WV.data();
+    const double* x0 = spare.data();
+    A2 lo = A2::Constant(kInf), hi = A2::Constant(-kInf);
+    double zlo = kInf, zhi = -kInf, m2 = 0.0;
+    for (int v : patch.vertices) {
+      const double* p = x + 3 * v;
+      const double* q = x0 + 3 * v;
+      const A2 xy = Eigen::Map<const A2>(p);
+      lo = lo.min(xy), hi = hi.max(xy);
+      zlo = std::min(zlo, p[2]), zhi = std::max(zhi, p[2]);
+      const double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2];
+      m2 = std::max(m2, dx * dx + dy * dy + dz * dz);
     }
+    const double m = std::sqrt(m2);
+    return {Vec3(lo[0] - m, lo[1] - m, zlo - m), Vec3(hi[0] + m, hi[1] + m, zhi + m)};
+  }
+  const Aabb& cachedExact(Patch& patch) {
+    if (patch.exact_at != positions_revision) {
+      patch.exact = exactBox(patch);
+      patch.exact_at = positions_revision;
+    }
+    return patch.exact;
   }
 
-  explicit Impl(const CollisionWorldDef& d) : def(d), broad(BroadPhaseDef{d.broad_phase_slack}) {}
+  // Takes the current positions as the new reference: every patch's reference box is
+  // recomputed and its proxy set to it grown by the slack plus room for this step's
+  // motion. The only pass over every patch's vertices, and it runs only when the
+  // tissue has drifted past the slack since the last one.
+  void rebase(double motion_bound) {
+    ref = p_WV;
+    inflation = def.broad_phase_slack + std::sqrt(3.0) * motion_bound;
+    for (Patch& patch : patches) {
+      if (!patch.alive) continue;
+      patch.ref_box = vertexBounds(patch);
+      broad.moveProxy(patch.proxy, patch.ref_box.inflated(inflation));
+    }
+    ++rebases;
+  }
 
   void checkPositions(const Points3& p, const char* what) const {
     if (!p.allFinite()) {
@@ -228,12 +285,16 @@ struct CollisionWorld::Impl {
     patch.bvh->addSubModel(points, local);
     patch.bvh->endModel();
     patch.fitted_to = positions_revision;
+    patch.exact_at = 0;
     ++patch.revision;
-    patch.bounds = vertexBounds(patch);
+    patch.ref_box = vertexBounds(patch);
     if (patch.alive) {
-      broad.moveProxy(patch.proxy, patch.bounds);
+      broad.moveProxy(patch.proxy, patch.ref_box.inflated(inflation));
     } else {
-      patch.proxy = broad.createProxy(ProxyKind::kPatch, patch.bounds, static_cast<int>(&patch - patches.data()));
+      // No slack of the broad phase's own: the box is already conservative and moves
+      // only at a rebase.
+      patch.proxy = broad.createProxy(ProxyKind::kPatch, patch.ref_box.inflated(inflation),
+                                      static_cast<int>(&patch - patches.data()), 0.0);
       patch.alive = true;
     }
   }
@@ -281,6 +342,8 @@ CollisionWorld::CollisionWorld(const Points3& p_WV, const std::vector<Triangle>&
   impl_->triangles = triangles;
   impl_->p_WV = p_WV;
   impl_->spare = p_WV;
+  impl_->ref = p_WV;
+  impl_->inflation = def.broad_phase_slack;
 
   std::vector<int> all(triangles.size());
   for (int k = 0; k < static_cast<int>(all.size()); ++k) all[k] = k;
@@ -292,7 +355,6 @@ CollisionWorld::CollisionWorld(const Points3& p_WV, const std::vector<Triangle>&
     impl_->rebuild(impl_->patches[p]);
   }
   impl_->rebuildPatchOf();
-  impl_->rebuildCsr();
 }
 
 CollisionWorld::~CollisionWorld() = default;
@@ -305,60 +367,30 @@ void CollisionWorld::refit(const Points3& p_WV) {
     throw InputError("p_WV", "has " + std::to_string(p_WV.cols()) + " vertices, the mesh " +
                                  std::to_string(w.p_WV.cols()));
   }
-  // Each coordinate's squared motion in one vectorised pass over the flat arrays; its
-  // sum is non-finite iff some new coordinate is (the stored positions are always
-  // finite; a false alarm from overflow just runs the full check). The stored
-  // positions change only after the check, so refused input leaves the world as it was.
-  const int nv = static_cast<int>(p_WV.cols());
-  const Eigen::Map<const Eigen::ArrayXd> x_flat(p_WV.data(), 3 * nv), prev_flat(w.p_WV.data(), 3 * nv);
-  w.motion_xyz = (x_flat - prev_flat).square();
-  if (!std::isfinite(w.motion_xyz.sum())) w.checkPositions(p_WV, "refit");
-  w.motion2.resize(nv);
-  const double* d = w.motion_xyz.data();
-  for (int i = 0; i < nv; ++i) w.motion2[i] = d[3 * i] + d[3 * i + 1] + d[3 * i + 2];
-  // Double buffer: copy into the spare and swap, no allocation.
-  w.spare = p_WV;
+  // One vectorised reduction over the flat arrays instead of a pass over every patch:
+  // D, the largest drift of a coordinate since the last rebase. A coordinate's motion
+  // in this step is at most D + D_prev (both measured from the same reference), so a
+  // patch's box this step (its vertices' box grown by their largest Euclidean motion,
+  // <= sqrt(3) (D + D_prev)) lies within its reference box grown by
+  // D + sqrt(3) (D + D_prev). While that stays within the proxies' inflation the
+  // broad-phase tree needs no update; exact boxes are computed only for the patches
+  // it pairs (findPairs). Stored positions are always finite and change only after
+  // the input is checked, so refused input leaves the world as it was.
+  const int n = 3 * static_cast<int>(p_WV.cols());
+  const Eigen::Map<const Eigen::ArrayXd> x(p_WV.data(), n), xr(w.ref.data(), n);
+  // The sum detects non-finite input; the NaN-propagating max would do both but is
+  // not vectorised in Eigen 3.4 (measured 2.8x slower than sum + fast max here).
+  if (!std::isfinite((x - xr).abs().sum())) w.checkPositions(p_WV, "refit");
+  const double drift = n > 0 ? (x - xr).abs().maxCoeff() : 0.0;
+  w.spare = p_WV;  // double buffer: no allocation
   w.p_WV.swap(w.spare);
   ++w.positions_revision;
-
-  using A2 = Eigen::Array2d;  // (x, y) in one SSE register, z beside it
-  constexpr double kInf = std::numeric_limits<double>::infinity();
-  const double* x = w.p_WV.data();
-  const int* ids = w.csr_vertex.data();
-  const double* m2v = w.motion2.data();
-  for (std::size_t k = 0; k < w.csr_patch.size(); ++k) {
-    Patch& patch = w.patches[w.csr_patch[k]];
-    // Two sets of accumulators, so the min/max dependency chains overlap.
-    A2 alo = A2::Constant(kInf), ahi = A2::Constant(-kInf), blo = alo, bhi = ahi;
-    double azlo = kInf, azhi = -kInf, bzlo = kInf, bzhi = -kInf, am = 0.0, bm = 0.0;
-    int j = w.csr_offset[k];
-    const int end = w.csr_offset[k + 1];
-    for (; j + 1 < end; j += 2) {
-      const int va = ids[j], vb = ids[j + 1];
-      const double* pa = x + 3 * va;
-      const double* pb = x + 3 * vb;
-      const A2 xya = Eigen::Map<const A2>(pa), xyb = Eigen::Map<const A2>(pb);
-      alo = alo.min(xya), ahi = ahi.max(xya);
-      blo = blo.min(xyb), bhi = bhi.max(xyb);
-      azlo = std::min(azlo, pa[2]), azhi = std::max(azhi, pa[2]);
-      bzlo = std::min(bzlo, pb[2]), bzhi = std::max(bzhi, pb[2]);
-      am = std::max(am, m2v[va]);
-      bm = std::max(bm, m2v[vb]);
-    }
-    if (j < end) {
-      const double* pa = x + 3 * ids[j];
-      const A2 xya = Eigen::Map<const A2>(pa);
-      alo = alo.min(xya), ahi = ahi.max(xya);
-      azlo = std::min(azlo, pa[2]), azhi = std::max(azhi, pa[2]);
-      am = std::max(am, m2v[ids[j]]);
-    }
-    alo = alo.min(blo), ahi = ahi.max(bhi);
-    // Fattened by the largest vertex motion: every vertex stayed within that distance
-    // of its end position during the step, so the box holds the patch throughout.
-    const double m = std::sqrt(std::max(am, bm));
-    patch.bounds.lo = Vec3(alo[0] - m, alo[1] - m, std::min(azlo, bzlo) - m);
-    patch.bounds.hi = Vec3(ahi[0] + m, ahi[1] + m, std::max(azhi, bzhi) + m);
-    w.broad.moveProxy(patch.proxy, patch.bounds);
+  const double motion_bound = drift + w.last_drift;
+  w.last_drift = drift;
+  // 1e-12 m covers the rounding of the differences (coordinates ~0.1 m, ulp ~1e-17 m).
+  if (drift + std::sqrt(3.0) * motion_bound > w.inflation - 1e-12) {
+    w.rebase(motion_bound);
+    w.last_drift = 0.0;
   }
 }
 
@@ -379,6 +411,8 @@ void CollisionWorld::updateTools(std::span<const ToolShape> tools) {
     // The end shape is added to the sweep in case the caller's bound left it out, and
     // the margin so that a triangle within the margin of the end shape always pairs.
     const Aabb b = tools[i].swept_W.merged(boundsOf(tools[i].shape_W)).inflated(w.def.margin);
+    w.tool_boxes.resize(tools.size());
+    w.tool_boxes[i] = b;
     if (i < static_cast<int>(w.tool_proxies.size())) {
       w.broad.moveProxy(w.tool_proxies[i], b);
     } else {
@@ -387,7 +421,15 @@ void CollisionWorld::updateTools(std::span<const ToolShape> tools) {
   }
 }
 
-void CollisionWorld::findPairs(std::vector<ProxyPair>& pairs) { impl_->broad.findPairs(pairs); }
+void CollisionWorld::findPairs(std::vector<ProxyPair>& pairs) {
+  Impl& w = *impl_;
+  // The tree holds conservative patch boxes; the exact ones decide.
+  w.broad.findPairs(w.raw_pairs);
+  pairs.clear();
+  for (const ProxyPair& pr : w.raw_pairs) {
+    if (w.tool_boxes[pr.tool].overlaps(w.cachedExact(w.patches[pr.patch]))) pairs.push_back(pr);
+  }
+}
 
 void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::vector<ProxyPair>& pairs,
                                  CollisionOutput& out) {
@@ -451,14 +493,23 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
 
     const bool is_box = std::holds_alternative<Box>(shape);
     BoxAxes axes;
+    SegmentReach seg{Vec3::Zero(), Vec3::Zero(), 0.0};
     if (is_box) {
       const Box& b = std::get<Box>(shape);
       axes = {b.X_WB.R_WT.normalized().toRotationMatrix(), b.X_WB.p_WT, b.half_extents, margin + 1e-12};
+    } else if (const Capsule* c = std::get_if<Capsule>(&shape)) {
+      seg = {c->p_WA, c->p_WB, c->radius + margin + 1e-12};
+    } else {
+      const Sphere& sp = std::get<Sphere>(shape);
+      seg = {sp.p_WC, sp.p_WC, sp.radius + margin + 1e-12};
     }
     for (int t : w.candidates) {
       const Triangle& tri = w.triangles[t];
       const TriangleGeom geom{w.p_WV.col(tri[0]), w.p_WV.col(tri[1]), w.p_WV.col(tri[2])};
-      if (is_box && boxSeparated(axes, geom.p_WA, geom.p_WB, geom.p_WC)) continue;
+      if (is_box ? boxSeparated(axes, geom.p_WA, geom.p_WB, geom.p_WC)
+                 : segmentSeparated(seg, geom.p_WA, geom.p_WB, geom.p_WC)) {
+        continue;
+      }
       ++prof.kernel_calls;
       TriangleContact c;
       try {
@@ -490,6 +541,7 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
 }
 
 void CollisionWorld::step(const Points3& p_WV, std::span<const ToolShape> tools, CollisionOutput& out) {
+  const std::int64_t rebases_before = impl_->rebases;
   const Clock::time_point t0 = Clock::now();
   refit(p_WV);
   const Clock::time_point t1 = Clock::now();
@@ -497,6 +549,7 @@ void CollisionWorld::step(const Points3& p_WV, std::span<const ToolShape> tools,
   findPairs(out.pairs);
   const Clock::time_point t2 = Clock::now();
   narrowPhase(tools, out.pairs, out);
+  out.profile.rebases = static_cast<int>(impl_->rebases - rebases_before);
   out.profile.refit_s = seconds(t0, t1);
   out.profile.broad_phase_s = seconds(t1, t2);
 }
@@ -611,7 +664,7 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
     for (int pass = 0; pass < 2 && best < 0; ++pass) {
       for (int p = 0; p < np; ++p) {
         if (!w.patches[p].alive || (pass == 0 && !affected[p])) continue;
-        const Aabb& b = w.patches[p].bounds;
+        const Aabb& b = w.patches[p].ref_box;
         const double d = (c - c.cwiseMax(b.lo).cwiseMin(b.hi)).squaredNorm();
         if (d < best_d) best_d = d, best = p;
       }
@@ -656,23 +709,20 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
     w.rebuild(w.patches[p]);
     result.rebuilt_patches.push_back(p);
   }
-  // Every live box is refreshed from the new positions (one pass over the vertices):
-  // a cut may move vertices of triangles it did not re-index, and the world must be
-  // consistent before the next refit.
-  for (Patch& patch : w.patches) {
-    if (!patch.alive) continue;
-    patch.bounds = w.vertexBounds(patch);
-    w.broad.moveProxy(patch.proxy, patch.bounds);
-  }
+  // A cut may move vertices of triangles it did not re-index: every reference box is
+  // refreshed from the new positions, which start the next step.
+  w.spare = p_WV;
+  w.rebase(0.0);
+  w.last_drift = 0.0;
   w.rebuildPatchOf();
-  w.rebuildCsr();
   return result;
 }
 
 int CollisionWorld::patchCount() const { return static_cast<int>(impl_->patches.size()); }
 int CollisionWorld::patchOf(int triangle) const { return impl_->patch_of.at(triangle); }
 const std::vector<int>& CollisionWorld::patchTriangles(int patch) const { return impl_->patches.at(patch).triangles; }
-const Aabb& CollisionWorld::patchBounds(int patch) const { return impl_->patches.at(patch).bounds; }
+Aabb CollisionWorld::patchBounds(int patch) const { return impl_->exactBox(impl_->patches.at(patch)); }
+std::int64_t CollisionWorld::rebases() const { return impl_->rebases; }
 std::uint64_t CollisionWorld::patchRevision(int patch) const { return impl_->patches.at(patch).revision; }
 int CollisionWorld::triangleCount() const { return static_cast<int>(impl_->triangles.size()); }
 int CollisionWorld::vertexCount() const { return static_cast<int>(impl_->p_WV.cols()); }

@@ -254,6 +254,9 @@ TEST(BroadPhase, VesselPairsEqualBruteForceOnRandomPoses) {
     p_start = p_end;
   }
   EXPECT_GT(total_pairs, 200);
+  // A random walk of 20 um per coordinate per step: most steps leave the tree alone.
+  EXPECT_GT(world.rebases(), 0);
+  EXPECT_LT(world.rebases(), 100);
 }
 
 // A capsule that jumps across the vessel in one step: the start (x = -8 mm) and end

@@ -176,6 +176,10 @@ TEST(CollisionWorld, DeformingMeshStaysEqualToBruteForce) {
     EXPECT_LE(out.profile.cull_candidates, out.profile.pair_triangles);
   }
   EXPECT_GT(contacts, 500);
+  // The breathing (0.15 mm) drifts past the 0.5 mm slack bound now and then, so the
+  // rebase path (every patch's reference box recomputed) is exercised too.
+  EXPECT_GT(world.rebases(), 0);
+  EXPECT_LT(world.rebases(), 60);
 }
 
 // Patches partition the triangles and respect the size bound.

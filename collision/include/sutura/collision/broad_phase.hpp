@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <variant>
 #include <vector>
 
@@ -96,8 +97,10 @@ class BroadPhase {
   BroadPhase(const BroadPhase&) = delete;
   BroadPhase& operator=(const BroadPhase&) = delete;
 
-  // @throws InputError on a non-finite or inverted box.
-  ProxyId createProxy(ProxyKind kind, const Aabb& bounds, int user_id);
+  // `slack` overrides BroadPhaseDef::slack for this proxy (e.g. 0 for a box that the
+  // caller already keeps conservative and moves rarely).
+  // @throws InputError on a non-finite or inverted box, or a bad slack.
+  ProxyId createProxy(ProxyKind kind, const Aabb& bounds, int user_id, std::optional<double> slack = {});
   // @throws InputError on a bad box; std::logic_error on a stale or unknown id.
   void moveProxy(ProxyId id, const Aabb& bounds);
   void destroyProxy(ProxyId id);

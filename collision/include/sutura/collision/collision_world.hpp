@@ -72,10 +72,11 @@ struct CollisionProfile {
   double kernel_s = 0.0;       // exact shape-triangle kernels, contact records
   int pairs = 0;               // (tool shape, patch) candidate pairs
   int pair_triangles = 0;      // triangles in those patches (what the broad phase leaves)
+  int rebases = 0;             // 1 if this refit recomputed every patch's reference box
   int patches_refit = 0;       // FCL trees refit this step (moved past cull_slack)
   int fcl_candidates = 0;      // leaves the FCL trees return for the slack-inflated query
   int cull_candidates = 0;     // of those, triangles whose current box meets the shape's box + margin
-  int kernel_calls = 0;        // exact kernels run (box candidates also pass the box's own axes)
+  int kernel_calls = 0;        // exact kernels run (candidates that pass a cheap separation pre-test)
   int contacts = 0;            // signed distance <= margin
   int touching = 0;            // of those, signed distance <= 0
 };
@@ -105,7 +106,8 @@ class CollisionWorld {
 
   // The stages, for callers that time or interleave them.
   // Each patch box is its vertices' box fattened by its largest vertex motion since the
-  // last refit, so it holds the patch throughout the step.
+  // last refit, so it holds the patch throughout the step; the broad-phase tree holds
+  // conservative boxes and is updated only when the tissue drifts past the slack.
   void refit(const Points3& p_WV);
   void updateTools(std::span<const ToolShape> tools);
   void findPairs(std::vector<ProxyPair>& pairs);
@@ -123,7 +125,12 @@ class CollisionWorld {
   int patchCount() const;                       // including emptied patches
   int patchOf(int triangle) const;
   const std::vector<int>& patchTriangles(int patch) const;  // ascending
-  const Aabb& patchBounds(int patch) const;
+  // This step's box: the patch's vertices' box grown by their largest motion in the
+  // last refit, so it holds the patch throughout the step (computed on request).
+  Aabb patchBounds(int patch) const;
+  // Passes that recomputed every patch's reference box (the tissue drifted past
+  // broad_phase_slack since the last one); every other refit costs O(vertices) flops.
+  std::int64_t rebases() const;
   std::uint64_t patchRevision(int patch) const;  // bumped on each rebuild
   int triangleCount() const;
   int vertexCount() const;
