@@ -363,9 +363,9 @@ int main() {
      << "current triangle box. *kernels*: exact kernels run: candidates that pass a conservative pre-test "
      << "(boxes: the box's axes and the triangle normal; spheres and capsules: the triangle's bounding sphere "
      << "and plane, each with the margin), which never rejects a triangle within the margin. *contacts*: within the margin; *touching*: signed distance <= 0. *FCL trees refit*: per "
-     << "step. *rebases*: fraction of steps that recomputed every patch's reference box.\n\n"
+     << "step. *rebases*: refits per 1000 steps that recomputed every patch's reference box.\n\n"
      << "| case | pairs | pair triangles | FCL trees refit | FCL leaves | FCL cull | kernels | contacts | touching | "
-        "cull / contacts | rebases |\n"
+        "cull / contacts | rebases / 1000 steps |\n"
      << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const Counts& c = results[i].back().counts;
@@ -373,7 +373,7 @@ int main() {
        << fmt(c.patches_refit, 2) << " | " << fmt(c.fcl_candidates) << " | " << fmt(c.cull_candidates) << " | "
        << fmt(c.kernel_calls) << " | "
        << fmt(c.contacts) << " | " << fmt(c.touching) << " | "
-       << (c.contacts > 0 ? fmt(c.cull_candidates / c.contacts, 2) : std::string("-")) << " | " << fmt(c.rebases, 3)
+       << (c.contacts > 0 ? fmt(c.cull_candidates / c.contacts, 2) : std::string("-")) << " | " << fmt(1000 * c.rebases, 1)
        << " |\n";
   }
 
@@ -399,6 +399,21 @@ int main() {
      << "| 4x refined / default, needle along the wall (same run): <= 1.3 | " << fmt(ratio(5, 2), 2) << " | "
      << verdict(ratio(5, 2) <= 1.3) << " |\n"
      << "| 4x refined / default, near (same run) | " << fmt(ratio(3, 0), 2) << " | - |\n";
+
+  // Why the refined ratios come out as they do: the same touched area holds more
+  // triangles, so more kernel calls, and the per-step pass over the positions is O(N).
+  auto nonKernel = [&](std::size_t i) {
+    return over(i, [](const RunResult& r) { return r.med[5] - r.med[4]; });
+  };
+  auto refitMed = [&](std::size_t i) { return over(i, [](const RunResult& r) { return r.med[1]; }); };
+  md << "\nOn the 4x refined vessel the same touched area holds more triangles: kernel calls per step rise "
+     << fmt(results[4].back().counts.kernel_calls / results[1].back().counts.kernel_calls, 2) << "x (touching) and "
+     << fmt(results[5].back().counts.kernel_calls / results[2].back().counts.kernel_calls, 2)
+     << "x (along the wall), and the refit's pass over the positions grows with the vertex count ("
+     << fmt(refitMed(4) / refitMed(1), 2) << "x). The stage without its kernels grows "
+     << fmt(nonKernel(4) / nonKernel(1), 2) << "x (touching) and " << fmt(nonKernel(5) / nonKernel(2), 2)
+     << "x (along the wall); patches keep 48 triangles, so they cover a quarter of the area and the same tools "
+     << "pair with more of them.\n";
 
   std::cout << md.str();
   const std::string path = std::string(SUTURA_SOURCE_DIR) + "/docs/results/collision.md";

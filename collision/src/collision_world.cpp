@@ -216,9 +216,9 @@ struct CollisionWorld::Impl {
   // recomputed and its proxy set to it grown by the slack plus room for this step's
   // motion. The only pass over every patch's vertices, and it runs only when the
   // tissue has drifted past the slack since the last one.
-  void rebase(double motion_bound) {
+  void rebase(double motion_inf) {
     ref = p_WV;
-    inflation = def.broad_phase_slack + std::sqrt(3.0) * motion_bound;
+    inflation = def.broad_phase_slack + std::sqrt(3.0) * motion_inf;
     for (Patch& patch : patches) {
       if (!patch.alive) continue;
       patch.ref_box = vertexBounds(patch);
@@ -389,7 +389,10 @@ void CollisionWorld::refit(const Points3& p_WV) {
   w.last_drift = drift;
   // 1e-12 m covers the rounding of the differences (coordinates ~0.1 m, ulp ~1e-17 m).
   if (drift + std::sqrt(3.0) * motion_bound > w.inflation - 1e-12) {
-    w.rebase(motion_bound);
+    // The room left for this step's motion uses the motion itself (one more pass, only
+    // here): D + D_prev can be far larger and would inflate every proxy for good.
+    const Eigen::Map<const Eigen::ArrayXd> now(w.p_WV.data(), n), before(w.spare.data(), n);
+    w.rebase(n > 0 ? (now - before).abs().maxCoeff() : 0.0);
     w.last_drift = 0.0;
   }
 }
@@ -465,25 +468,29 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
       if (w.fit(patch)) ++prof.patches_refit;
       // Our own descent over FCL's tree: FCL's collide() would run its own
       // mesh-shape narrow phase (libccd, no margin); we only want the culled leaves.
-      const Bvh& bvh = *patch.bvh;
+      // The nodes are read in place (getBV(i) is bvs[i], one array): FCL's accessors
+      // and AABB::overlap are out-of-line calls into the shared library, which made
+      // this descent cost more than the kernels in a profile.
+      const fcl::BVNode<fcl::AABBd>* nodes = &patch.bvh->getBV(0);
+      const Vec3 qlo = query.min_, qhi = query.max_;
       w.stack.clear();
       w.stack.push_back(0);
       while (!w.stack.empty()) {
-        const int id = w.stack.back();
+        const fcl::BVNode<fcl::AABBd>& node = nodes[w.stack.back()];
         w.stack.pop_back();
-        const fcl::BVNode<fcl::AABBd>& node = bvh.getBV(id);
-        if (!node.bv.overlap(query)) continue;
-        if (node.isLeaf()) {
+        // The same closed-box test as fcl::AABB::overlap.
+        if ((node.bv.min_.array() > qhi.array()).any() || (qlo.array() > node.bv.max_.array()).any()) continue;
+        if (node.first_child < 0) {  // a leaf: BVNodeBase::isLeaf / primitiveId
           ++prof.fcl_candidates;
-          const int t = patch.tree_triangles[node.primitiveId()];
+          const int t = patch.tree_triangles[-(node.first_child + 1)];
           const Triangle& tri = w.triangles[t];
           const Vec3 a = w.p_WV.col(tri[0]), b = w.p_WV.col(tri[1]), c = w.p_WV.col(tri[2]);
           const Vec3 lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);
           if ((lo.array() > q.hi.array()).any() || (hi.array() < q.lo.array()).any()) continue;
           w.candidates.push_back(t);
         } else {
-          w.stack.push_back(node.rightChild());
-          w.stack.push_back(node.leftChild());
+          w.stack.push_back(node.first_child + 1);
+          w.stack.push_back(node.first_child);
         }
       }
     }
