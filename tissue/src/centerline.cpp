@@ -78,7 +78,11 @@ void centerlineFrames(const Centerline& line, const Points3& p, std::vector<Eige
   const int n = line.real_count;
   frames.resize(n);
   for (int c = 0; c < n; ++c) {
-    const int a = std::max(c - 1, 0), b = std::min(c + 1, n - 1);
+    // Central differences everywhere; at a clamped end the ghost node stands in
+    // for the missing neighbour, so the end frame is as accurate as the others.
+    int a = c - 1, b = c + 1;
+    if (a < 0) a = line.ghost_start >= 0 ? line.ghost_start : 0;
+    if (b >= n) b = line.ghost_end >= 0 ? line.ghost_end : n - 1;
     const Vec3 tangent = p.col(b) - p.col(a);
     const Vec3 rest_tangent = line.rest.col(b) - line.rest.col(a);
     frames[c] = Eigen::Quaterniond::FromTwoVectors(rest_tangent, tangent);

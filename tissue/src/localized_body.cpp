@@ -236,13 +236,30 @@ struct LocalizedBody::Impl {
         sub.drag[o + bind.segment] += (1.0 - bind.weight) * surface.drag[v];
         sub.drag[o + bind.segment + 1] += bind.weight * surface.drag[v];
       }
+      // The centerline stands for the part of the wall that is not simulated:
+      // where a region covers a fraction u of the wall bound to a node, the
+      // surface there carries that share of the stretch and bending itself, so
+      // the centerline keeps (1 - u) of its stiffness. Without this a large
+      // region is counted twice (surface and centerline in parallel).
+      std::vector<double> bound(nc, 0.0), covered(nc, 0.0);
+      for (int v = 0; v < n; ++v) {
+        const SurfaceBinding& bind = line.binding[v];
+        bound[bind.segment] += (1.0 - bind.weight) * surface.mass[v];
+        bound[bind.segment + 1] += bind.weight * surface.mass[v];
+        if (in_region[v]) {
+          covered[bind.segment] += (1.0 - bind.weight) * surface.mass[v];
+          covered[bind.segment + 1] += bind.weight * surface.mass[v];
+        }
+      }
+      auto uncovered = [&](int c) { return c < line.real_count && bound[c] > 0 ? 1.0 - covered[c] / bound[c] : 1.0; };
       const int last = line.real_count - 1;
       for (int c = 0; c < last; ++c) {
-        sub.springs.add(o + c, o + c + 1, cdef.stretch_stiffness, line.spacing, beta * cdef.stretch_stiffness);
+        const double k = cdef.stretch_stiffness * 0.5 * (uncovered(c) + uncovered(c + 1));
+        sub.springs.add(o + c, o + c + 1, k, line.spacing, beta * k);
       }
       auto addBend = [&](int a, int m, int c) {
-        sub.linear.add({o + a, o + m, o + c}, {1.0, -2.0, 1.0}, Vec3::Zero(), cdef.bending_stiffness,
-                       beta * cdef.bending_stiffness);
+        const double k = cdef.bending_stiffness * uncovered(m);
+        sub.linear.add({o + a, o + m, o + c}, {1.0, -2.0, 1.0}, Vec3::Zero(), k, beta * k);
       };
       for (int c = 1; c < last; ++c) addBend(c - 1, c, c + 1);
       if (line.ghost_start >= 0) addBend(line.ghost_start, 0, 1);
@@ -307,7 +324,13 @@ struct LocalizedBody::Impl {
         sub_state.x.col(centerline_offset + c) = P.col(c);
         sub_state.v.col(centerline_offset + c) = PV.col(c);
       }
-      for (const auto& [e, v] : radial) sub.linear.offset[e] = blendedFrame(frames, line.binding[v]) * line.binding[v].rest_offset;
+      // Radial springs keep their rest offsets (world frame). Rotating them with
+      // the centerline frames, frozen per step, is not derived from an energy:
+      // measured, it settled the GF case on a fixed point 3x too soft. Fixed
+      // offsets are linear springs, exact for small rotations; the surface in
+      // the region carries its own rotation. Outside the regions the rebuild
+      // does rotate with the frames.
+      for (const auto& [e, v] : radial) sub.linear.offset[e] = line.binding[v].rest_offset;
     }
     sub_state.f_ext.setZero();
     for (int k = 0; k < region_count; ++k) sub_state.f_ext.col(k) = F.col(sub_vertex[k]);

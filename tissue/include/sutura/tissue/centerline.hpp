@@ -52,7 +52,8 @@ struct Centerline {
 Centerline buildCenterline(const TriangleMesh& mesh, const std::vector<std::uint8_t>& surface_pinned, int node_count);
 
 // Node frames: the minimal rotation carrying the rest tangent onto the current
-// tangent (central differences, one-sided at the ends; ghosts excluded).
+// tangent (central differences; at an end, through its ghost if it has one,
+// else one-sided).
 void centerlineFrames(const Centerline& line, const Points3& p, std::vector<Eigen::Quaterniond>& frames);
 
 // The blend: a point bound at weight w on segment c sits at

@@ -1,0 +1,93 @@
+#include <sutura/tissue/centerline.hpp>
+#include <sutura/tissue/vessel.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace sutura::tissue {
+namespace {
+
+std::vector<std::uint8_t> clampEnds(const TriangleMesh& mesh, double length) {
+  std::vector<std::uint8_t> pinned(mesh.vertexCount(), 0);
+  for (int i = 0; i < mesh.vertexCount(); ++i) pinned[i] = mesh.vertices(2, i) < 1e-9 || mesh.vertices(2, i) > length - 1e-9;
+  return pinned;
+}
+
+TEST(Centerline, OneNodePerRingWithClampedGhostsAndDeterministicBinding) {
+  const VesselDef def;
+  const TriangleMesh mesh = makeVessel(def);
+  const Centerline line = buildCenterline(mesh, clampEnds(mesh, def.length), 0);
+  EXPECT_EQ(line.real_count, def.rings);
+  EXPECT_EQ(line.nodeCount(), def.rings + 2);
+  EXPECT_GE(line.ghost_start, 0);
+  EXPECT_GE(line.ghost_end, 0);
+  EXPECT_TRUE(line.pinned[0] && line.pinned[def.rings - 1]);
+  EXPECT_FALSE(line.pinned[1]);
+  EXPECT_NEAR(line.spacing, def.length / (def.rings - 1), 1e-15);
+  // A vertex exactly on a node's plane binds to the lower segment at weight 0
+  // (the last ring: segment rings-2 at weight 1): the tie-break is deterministic.
+  for (int r = 0; r < def.rings; ++r) {
+    for (int k = 0; k < def.around; ++k) {
+      const SurfaceBinding& b = line.binding[r * def.around + k];
+      if (r < def.rings - 1) {
+        EXPECT_EQ(b.segment, r);
+        EXPECT_NEAR(b.weight, 0.0, 1e-9);
+      } else {
+        EXPECT_EQ(b.segment, def.rings - 2);
+        EXPECT_NEAR(b.weight, 1.0, 1e-9);
+      }
+      EXPECT_NEAR(b.rest_offset.norm(), def.radius, 1e-12);
+      EXPECT_NEAR(b.rest_offset.z(), 0.0, 1e-12);
+    }
+  }
+  // At rest the rebuild reproduces the mesh.
+  std::vector<Eigen::Quaterniond> frames;
+  centerlineFrames(line, line.rest, frames);
+  for (int i = 0; i < mesh.vertexCount(); ++i) {
+    EXPECT_LT((rebuildPoint(line.rest, frames, line.binding[i]) - mesh.vertices.col(i)).norm(), 1e-15);
+  }
+}
+
+// The centerline bent into a 20 mm arc. A real bent tube's wall strains by
+// +-r/R = 15% on the outside and inside of the bend, so raw edge strain cannot
+// stay under 2%; what the blend must avoid is a seam: a jump between vertices
+// bound to different nodes. The reference is the exact bent tube (every
+// cross-section rotated with the arc's tangent), and the rebuilt surface's edge
+// lengths must match it within 2% of the rest length.
+TEST(Centerline, BentIntoA20mmArcTheRebuiltSurfaceHasNoSeam) {
+  const VesselDef def;
+  const TriangleMesh mesh = makeVessel(def);
+  const Centerline line = buildCenterline(mesh, clampEnds(mesh, def.length), 0);
+  const double R = 20e-3;
+  auto arc = [&](double s) { return Vec3(R - R * std::cos(s / R), 0.0, R * std::sin(s / R)); };
+  auto arcFrame = [&](double s) { return Eigen::Quaterniond(Eigen::AngleAxisd(s / R, Vec3::UnitY())); };
+  Points3 p = line.rest;
+  for (int c = 0; c < line.real_count; ++c) p.col(c) = arc(c * line.spacing);
+  if (line.ghost_start >= 0) p.col(line.ghost_start) = arc(-line.spacing);
+  if (line.ghost_end >= 0) p.col(line.ghost_end) = arc(line.real_count * line.spacing);
+  std::vector<Eigen::Quaterniond> frames;
+  centerlineFrames(line, p, frames);
+  Points3 rebuilt(3, mesh.vertexCount()), exact(3, mesh.vertexCount());
+  for (int i = 0; i < mesh.vertexCount(); ++i) {
+    const SurfaceBinding& b = line.binding[i];
+    rebuilt.col(i) = rebuildPoint(p, frames, b);
+    const double s = (b.segment + b.weight) * line.spacing;
+    exact.col(i) = arc(s) + arcFrame(s) * b.rest_offset;
+  }
+  double seam = 0.0, raw = 0.0;
+  for (const MeshEdge& e : buildEdges(mesh)) {
+    const double rest = (mesh.vertices.col(e.v0) - mesh.vertices.col(e.v1)).norm();
+    const double l_rebuilt = (rebuilt.col(e.v0) - rebuilt.col(e.v1)).norm();
+    const double l_exact = (exact.col(e.v0) - exact.col(e.v1)).norm();
+    seam = std::max(seam, std::abs(l_rebuilt - l_exact) / rest);
+    raw = std::max(raw, std::abs(l_rebuilt - rest) / rest);
+  }
+  std::printf("20 mm arc: max edge-length error against the exact bent tube %.3f%%, raw max edge strain %.1f%% (r/R = %.1f%%)\n",
+              100 * seam, 100 * raw, 100 * def.radius / R);
+  EXPECT_LT(seam, 0.02);
+  EXPECT_LT(raw, 1.2 * def.radius / R);  // no more than the bending strain itself, plus the chord's sag
+}
+
+}  // namespace
+}  // namespace sutura::tissue

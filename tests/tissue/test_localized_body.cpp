@@ -1,0 +1,170 @@
+#include <sutura/tissue/localized_body.hpp>
+#include <sutura/tissue/surface_model.hpp>
+#include <sutura/tissue/vessel.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+namespace sutura::tissue {
+namespace {
+
+struct Vessel {
+  VesselDef def;
+  TriangleMesh mesh = makeVessel(def);
+  MassSpringModel surface;
+  Vessel() {
+    std::vector<std::uint8_t> pinned(mesh.vertexCount(), 0);
+    for (int i = 0; i < mesh.vertexCount(); ++i) pinned[i] = mesh.vertices(2, i) < 1e-9 || mesh.vertices(2, i) > def.length - 1e-9;
+    surface = buildSurfaceModel(mesh, MaterialDef{}, pinned, Vec3::Zero());
+  }
+};
+
+const Vessel& vessel() {
+  static const Vessel v;
+  return v;
+}
+
+// Calibrated once for the whole file (a few seconds).
+const CenterlineCalibration& calibration() {
+  static const CenterlineCalibration c = calibrateCenterline(vessel().mesh, vessel().surface, LocalizationDef{});
+  return c;
+}
+
+// The 10 GF vertices, drawn as the engine draws them (seed 1, free vertices).
+std::vector<int> gfVertices() {
+  std::vector<int> free;
+  for (int i = 0; i < vessel().surface.nodeCount(); ++i) {
+    if (!vessel().surface.pinned[i]) free.push_back(i);
+  }
+  std::mt19937_64 rng(1);
+  std::vector<int> out;
+  for (int k = 0; k < 10; ++k) {
+    const std::size_t pick = k + static_cast<std::size_t>(rng() % (free.size() - k));
+    std::swap(free[k], free[pick]);
+    out.push_back(free[k]);
+  }
+  return out;
+}
+
+TEST(LocalizedBody, CalibrationFitsTheThreeTargets) {
+  const CenterlineCalibration& c = calibration();
+  std::printf("calibration: k_s %.4g N/m, k_b %.4g N/m, k_r %.4g N/m; residuals stretch %.2e, bending %.3f, indentation %.3f\n",
+              c.fitted.stretch_stiffness, c.fitted.bending_stiffness, c.fitted.radial_stiffness, c.stretch_residual,
+              c.bending_residual, c.indentation_residual);
+  EXPECT_EQ(c.fitted.node_count, 57);
+  // Stretch is a one-parameter fit of a chain: exact.
+  EXPECT_LT(std::abs(c.stretch_residual), 1e-3);
+  // Bending (whole hybrid, regions around the ring load) and indentation are
+  // not yet within the 10% goal: the bound here guards the measured ~22% from
+  // regressing (docs/results/table1.md has the figures).
+  EXPECT_LT(std::abs(c.bending_residual), 0.30);
+  EXPECT_LT(std::abs(c.indentation_residual), 0.30);
+  // The fitted stretch stiffness is the tube's EA over one spacing, within the
+  // mesh's anisotropy: E 2 pi r t / spacing = 8.8e3 N/m.
+  EXPECT_NEAR(c.fitted.stretch_stiffness / 8.8e3, 1.0, 0.5);
+}
+
+TEST(LocalizedBody, LRMovesNothingOutsideItsRegion) {
+  const Vessel& v = vessel();
+  LocalizedBody lr(v.mesh, v.surface, LocalizedKind::kLR, {}, LocalizationDef{}, IntegratorDef{});
+  const int load = 570;
+  lr.externalForces().col(load) = Vec3(-0.02, 0, 0);
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(lr.step(1e-3).stable);
+  std::vector<std::uint8_t> in(v.mesh.vertexCount(), 0);
+  for (int i : lr.regionVertices()) in[i] = 1;
+  ASSERT_TRUE(in[load]);
+  int moved_outside = 0;
+  for (int i = 0; i < v.mesh.vertexCount(); ++i) {
+    if (!in[i] && (lr.positions().col(i) - v.surface.rest_positions.col(i)).norm() > 0) ++moved_outside;
+  }
+  EXPECT_EQ(moved_outside, 0);
+  EXPECT_GT((lr.positions().col(load) - v.surface.rest_positions.col(load)).norm(), 1e-5);
+}
+
+// Under GF (10 vertices, seed 1, 50 mN) the hybrid's mid-span deflection is
+// within 10% of the full surface model's.
+TEST(LocalizedBody, HybridUnderGlobalLoadMatchesTheFullModel) {
+  const Vessel& v = vessel();
+  const std::vector<int> loaded = gfVertices();
+  const double per_vertex = 0.05 / loaded.size();
+  auto load = [&](Points3& f) {
+    for (int i : loaded) f.col(i) = Vec3(0, -per_vertex, 0);
+  };
+  // Full surface, every vertex.
+  MassSpringState full = makeState(v.surface);
+  load(full.f_ext);
+  ASSERT_LT(solveStatic(v.surface, full, 1e-11), 1e-9);
+  // Mid-span deflection: the mean -y motion of the mid ring.
+  auto midSpan = [&](const Points3& x) {
+    double d = 0;
+    for (int k = 0; k < v.def.around; ++k) d -= (x(1, 28 * v.def.around + k) - v.surface.rest_positions(1, 28 * v.def.around + k)) / v.def.around;
+    return d;
+  };
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, LocalizationDef{}, IntegratorDef{});
+  load(hybrid.externalForces());
+  hybrid.solveStatic(1e-11);
+  LocalizationDef all;
+  all.simulate_all = true;
+  LocalizedBody hybrid_all(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, all, IntegratorDef{});
+  load(hybrid_all.externalForces());
+  hybrid_all.solveStatic(1e-11);
+  LocalizedBody lr(v.mesh, v.surface, LocalizedKind::kLR, {}, LocalizationDef{}, IntegratorDef{});
+  load(lr.externalForces());
+  lr.solveStatic(1e-11);
+
+  const double d_full = midSpan(full.x), d_hybrid = midSpan(hybrid.positions()), d_lr = midSpan(lr.positions());
+  std::printf("GF 50 mN mid-span: full %.4e m, hybrid %.4e m (%+.1f%%), LR %.4e m (%+.1f%%), hybrid regions %zu vertices\n",
+              d_full, d_hybrid, 100 * (d_hybrid / d_full - 1), d_lr, 100 * (d_lr / d_full - 1), hybrid.regionVertices().size());
+  EXPECT_NEAR(d_hybrid / d_full, 1.0, 0.10);
+  // The localized hybrid agrees with the fully simulated hybrid.
+  EXPECT_NEAR(d_hybrid / midSpan(hybrid_all.positions()), 1.0, 0.10);
+}
+
+TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
+  const Vessel& v = vessel();
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, LocalizationDef{}, IntegratorDef{});
+  // 20 mN sliding 20 mm along the axis at 10 mm/s on the line of vertex k = 0
+  // of every ring, shared linearly between the two nearest rings so it moves smoothly.
+  const double speed = 10e-3, dt = 1e-3, spacing = v.def.length / (v.def.rings - 1);
+  const double z0 = 20e-3;
+  std::vector<double> energy;
+  std::vector<bool> rebuilt;
+  int rebuilds = 0;
+  for (int f = 0; f < 2000; ++f) {
+    const double z = z0 + speed * (f + 1) * dt;
+    const int ring = static_cast<int>(std::floor(z / spacing));
+    const double w = z / spacing - ring;
+    hybrid.externalForces().setZero();
+    // Even rings only, so the load line stays on one side of the staggered mesh.
+    const int a = ring - ring % 2, b = a + 2;
+    const double wa = 1.0 - (z / spacing - a) / 2.0;
+    (void)w;
+    hybrid.externalForces().col(a * v.def.around) = Vec3(-0.02 * wa, 0, 0);
+    hybrid.externalForces().col(b * v.def.around) = Vec3(-0.02 * (1 - wa), 0, 0);
+    const StepReport r = hybrid.step(dt);
+    ASSERT_TRUE(r.stable) << "frame " << f << ": " << r.failure;
+    energy.push_back(hybrid.elasticEnergy() + hybrid.kineticEnergy());
+    rebuilt.push_back(hybrid.regionReport().rebuilt_this_step);
+    rebuilds += hybrid.regionReport().rebuilt_this_step;
+  }
+  // The region moved with the load: its vertex set changed many times, and the
+  // loaded vertices at the end are inside it.
+  EXPECT_GT(rebuilds, 5);
+  std::vector<std::uint8_t> in(v.mesh.vertexCount(), 0);
+  for (int i : hybrid.regionVertices()) in[i] = 1;
+  EXPECT_TRUE(in[40 * v.def.around] || in[38 * v.def.around]);
+  // No energy jump at a region change: the change across a rebuild frame is
+  // within a few times the largest change across ordinary frames.
+  double ordinary = 0, at_rebuild = 0;
+  for (std::size_t f = 200; f < energy.size(); ++f) {
+    const double d = std::abs(energy[f] - energy[f - 1]);
+    (rebuilt[f] ? at_rebuild : ordinary) = std::max(rebuilt[f] ? at_rebuild : ordinary, d);
+  }
+  std::printf("sliding load: %d rebuilds; max |dE| per frame %.3e J ordinary, %.3e J at rebuilds\n", rebuilds, ordinary, at_rebuild);
+  EXPECT_LE(at_rebuild, 3.0 * ordinary + 1e-12);
+}
+
+}  // namespace
+}  // namespace sutura::tissue
