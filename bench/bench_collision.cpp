@@ -182,6 +182,7 @@ struct CaseDef {
   bool refined;
   Scene scene;
   bool moving = false;  // 0.2 mm breathing instead of 5 um
+  int patch = 48;       // CollisionWorldDef::triangles_per_patch
 };
 
 struct RunResult {
@@ -193,6 +194,7 @@ struct RunResult {
 RunResult runCase(const CaseDef& c, const tissue::TriangleMesh& mesh, const std::vector<Points3>& frames) {
   CollisionWorldDef def;
   def.margin = kMargin;
+  def.triangles_per_patch = c.patch;
   CollisionWorld world(mesh.vertices, mesh.triangles, def);
   const std::vector<Capsule> needle = needle_T();
   CollisionOutput out;
@@ -289,7 +291,10 @@ int main() {
       {"near (0.6 mm clear)", false, near},  {"touching one patch", false, touch},
       {"needle along the wall", false, along}, {"near (0.6 mm clear), 4x refined", true, near},
       {"touching one patch, 4x refined", true, touch}, {"needle along the wall, 4x refined", true, along},
-      {"touching one patch, wall breathing 0.2 mm", false, touch, true}};
+      {"touching one patch, wall breathing 0.2 mm", false, touch, true},
+      // Patches of the same area as the default's (4x the triangles).
+      {"touching one patch, 4x refined, 192-triangle patches", true, touch, false, 192},
+      {"needle along the wall, 4x refined, 192-triangle patches", true, along, false, 192}};
 
   std::vector<std::vector<RunResult>> results(cases.size());
   for (int run = 0; run < kRuns; ++run) {
@@ -398,7 +403,11 @@ int main() {
      << verdict(ratio(4, 1) <= 1.3) << " |\n"
      << "| 4x refined / default, needle along the wall (same run): <= 1.3 | " << fmt(ratio(5, 2), 2) << " | "
      << verdict(ratio(5, 2) <= 1.3) << " |\n"
-     << "| 4x refined / default, near (same run) | " << fmt(ratio(3, 0), 2) << " | - |\n";
+     << "| 4x refined / default, near (same run) | " << fmt(ratio(3, 0), 2) << " | - |\n"
+     << "| 4x refined with 192-triangle patches / default, touching one patch | " << fmt(ratio(7, 1), 2) << " | "
+     << verdict(ratio(7, 1) <= 1.3) << " |\n"
+     << "| 4x refined with 192-triangle patches / default, needle along the wall | " << fmt(ratio(8, 2), 2) << " | "
+     << verdict(ratio(8, 2) <= 1.3) << " |\n";
 
   // Why the refined ratios come out as they do: the same touched area holds more
   // triangles, so more kernel calls, and the per-step pass over the positions is O(N).
@@ -412,8 +421,8 @@ int main() {
      << "x (along the wall), and the refit's pass over the positions grows with the vertex count ("
      << fmt(refitMed(4) / refitMed(1), 2) << "x). The stage without its kernels grows "
      << fmt(nonKernel(4) / nonKernel(1), 2) << "x (touching) and " << fmt(nonKernel(5) / nonKernel(2), 2)
-     << "x (along the wall); patches keep 48 triangles, so they cover a quarter of the area and the same tools "
-     << "pair with more of them.\n";
+     << "x (along the wall); with 48-triangle patches they cover a quarter of the area and the same tools "
+     << "pair with more of them (the 192-triangle rows keep the default's patch area).\n";
 
   std::cout << md.str();
   const std::string path = std::string(SUTURA_SOURCE_DIR) + "/docs/results/collision.md";

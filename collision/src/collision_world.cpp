@@ -11,6 +11,10 @@
 #include <fcl/geometry/bvh/BVH_model.h>
 #include <fcl/math/bv/AABB.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -157,6 +161,46 @@ bool segmentSeparated(const SegmentReach& s, const Vec3& p0, const Vec3& p1, con
   if (!(len > 0.0)) return false;  // degenerate: let the kernel report it
   const double da = n.dot(s.a - p0) / len, db = n.dot(s.b - p0) / len;
   return (da > s.reach && db > s.reach) || (da < -s.reach && db < -s.reach);
+}
+
+// One pass over n doubles: copies x into out and returns max |x - ref| and
+// sum |x - ref|. The sum is non-finite iff some x is (ref is finite): x86's max drops
+// NaNs, the sum keeps them. Four accumulator pairs hide the max/add latency; this one
+// pass replaced three Eigen passes (sum, max, copy) that cost about twice as much.
+struct DriftScan {
+  double max = 0.0, sum = 0.0;
+};
+DriftScan scanDrift(const double* x, const double* ref, double* out, int n) {
+  DriftScan r;
+  int i = 0;
+#if defined(__SSE2__)
+  const __m128d sign = _mm_set1_pd(-0.0);
+  __m128d m0 = _mm_setzero_pd(), m1 = m0, m2 = m0, m3 = m0, s0 = m0, s1 = m0, s2 = m0, s3 = m0;
+  for (; i + 7 < n; i += 8) {
+    const __m128d x0 = _mm_loadu_pd(x + i), x1 = _mm_loadu_pd(x + i + 2), x2 = _mm_loadu_pd(x + i + 4),
+                  x3 = _mm_loadu_pd(x + i + 6);
+    const __m128d d0 = _mm_andnot_pd(sign, _mm_sub_pd(x0, _mm_loadu_pd(ref + i)));
+    const __m128d d1 = _mm_andnot_pd(sign, _mm_sub_pd(x1, _mm_loadu_pd(ref + i + 2)));
+    const __m128d d2 = _mm_andnot_pd(sign, _mm_sub_pd(x2, _mm_loadu_pd(ref + i + 4)));
+    const __m128d d3 = _mm_andnot_pd(sign, _mm_sub_pd(x3, _mm_loadu_pd(ref + i + 6)));
+    m0 = _mm_max_pd(m0, d0), m1 = _mm_max_pd(m1, d1), m2 = _mm_max_pd(m2, d2), m3 = _mm_max_pd(m3, d3);
+    s0 = _mm_add_pd(s0, d0), s1 = _mm_add_pd(s1, d1), s2 = _mm_add_pd(s2, d2), s3 = _mm_add_pd(s3, d3);
+    _mm_storeu_pd(out + i, x0), _mm_storeu_pd(out + i + 2, x1), _mm_storeu_pd(out + i + 4, x2),
+        _mm_storeu_pd(out + i + 6, x3);
+  }
+  alignas(16) double mm[2], ss[2];
+  _mm_store_pd(mm, _mm_max_pd(_mm_max_pd(m0, m1), _mm_max_pd(m2, m3)));
+  _mm_store_pd(ss, _mm_add_pd(_mm_add_pd(s0, s1), _mm_add_pd(s2, s3)));
+  r.max = std::max(mm[0], mm[1]);
+  r.sum = ss[0] + ss[1];
+#endif
+  for (; i < n; ++i) {
+    const double d = std::abs(x[i] - ref[i]);
+    r.max = std::max(r.max, d);
+    r.sum += d;
+    out[i] = x[i];
+  }
+  return r;
 }
 
 }  // namespace
@@ -376,14 +420,22 @@ void CollisionWorld::refit(const Points3& p_WV) {
   // broad-phase tree needs no update; exact boxes are computed only for the patches
   // it pairs (findPairs). Stored positions are always finite and change only after
   // the input is checked, so refused input leaves the world as it was.
+  // Eigen's NaN-propagating max is not vectorised in Eigen 3.4 (2.8x slower than a
+  // sum plus a fast max, measured), hence the hand-written scan.
   const int n = 3 * static_cast<int>(p_WV.cols());
-  const Eigen::Map<const Eigen::ArrayXd> x(p_WV.data(), n), xr(w.ref.data(), n);
-  // The sum detects non-finite input; the NaN-propagating max would do both but is
-  // not vectorised in Eigen 3.4 (measured 2.8x slower than sum + fast max here).
-  if (!std::isfinite((x - xr).abs().sum())) w.checkPositions(p_WV, "refit");
-  const double drift = n > 0 ? (x - xr).abs().maxCoeff() : 0.0;
-  w.spare = p_WV;  // double buffer: no allocation
-  w.p_WV.swap(w.spare);
+  const DriftScan scan = scanDrift(p_WV.data(), w.ref.data(), w.spare.data(), n);  // spare: no allocation
+  if (!std::isfinite(scan.sum)) {
+    try {
+      w.checkPositions(p_WV, "refit");
+    } catch (const InputError&) {
+      // The scan wrote the refused positions into the spare buffer, which holds the
+      // step's start positions between refits; put back a finite state (no motion).
+      w.spare = w.p_WV;
+      throw;
+    }
+  }
+  const double drift = scan.max;
+  w.p_WV.swap(w.spare);  // double buffer
   ++w.positions_revision;
   const double motion_bound = drift + w.last_drift;
   w.last_drift = drift;
