@@ -511,6 +511,15 @@ TEST(CollisionWorld, DegenerateInputThrows) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.where(), "vertex 17");
   }
+  // A refused refit leaves the world as it was: boxes finite, still holding the mesh.
+  for (int p = 0; p < world.patchCount(); ++p) {
+    ASSERT_TRUE(world.patchBounds(p).isFinite());
+    for (int t : world.patchTriangles(p))
+      for (int c = 0; c < 3; ++c) {
+        const Vec3 v = mesh.vertices.col(mesh.triangles[t][c]);
+        ASSERT_TRUE(world.patchBounds(p).contains({v, v}));
+      }
+  }
   EXPECT_THROW(world.step(Points3(3, 5), {}, out), InputError);
 
   // Non-finite tool poses, even far from the mesh.
