@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 namespace sutura {
@@ -118,6 +120,44 @@ TEST(World, BadInputNamesTheField) {
   World world = World::fromSceneJson(smallScene("[]"));
   EXPECT_THROW(world.step(-1.0), InputError);
   EXPECT_THROW(world.step(std::numeric_limits<double>::infinity()), InputError);
+}
+
+TEST(World, BrokenMeshAssetsNameTheElement) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "sutura_world_meshes";
+  fs::create_directories(dir);
+  // A tetrahedron missing one face (open), and one with a collapsed face.
+  std::ofstream(dir / "open.obj") << "v 0 0 0\nv 0.001 0 0\nv 0 0.001 0\nv 0 0 0.001\nf 1 3 2\nf 1 2 4\nf 2 3 4\n";
+  std::ofstream(dir / "degenerate.obj") << "v 0 0 0\nv 0.001 0 0\nv 0.002 0 0\nv 0 0 0.001\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n";
+  auto message = [&](const std::string& file) {
+    try {
+      World::fromSceneJson(R"({"tissue": {"mesh": {"asset": ")" + (dir / file).string() + R"("}}})");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_NE(message("open.obj").find("boundary edge"), std::string::npos) << message("open.obj");
+  EXPECT_NE(message("degenerate.obj").find("triangle 0"), std::string::npos) << message("degenerate.obj");
+  fs::remove_all(dir);
+}
+
+TEST(World, HybridAndLRScenesBuildAndStep) {
+  for (const char* model : {"lr", "hybrid"}) {
+    World world = World::fromSceneJson(std::string(R"({
+      "tissue": {
+        "model": ")") + model + R"(",
+        "pins": [ { "kind": "ends" } ],
+        "centerline": { "stretch_stiffness": 1.154e4, "bending_stiffness": 3.083e4, "radial_stiffness": 0.044 }
+      },
+      "loads": [ { "target": "vertex_normal", "vertex": 570, "force": 0.005 } ]
+    })");
+    for (int k = 0; k < 10; ++k) ASSERT_TRUE(world.step()) << model;
+    EXPECT_GT(world.maxDisplacement(), 1e-6) << model;
+    bool rebuilt = false;
+    for (const Event& e : world.takeEvents()) rebuilt |= e.kind == EventKind::kRegionRebuilt;
+    EXPECT_TRUE(rebuilt) << model;
+  }
 }
 
 }  // namespace
