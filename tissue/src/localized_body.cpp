@@ -324,12 +324,14 @@ struct LocalizedBody::Impl {
         sub_state.x.col(centerline_offset + c) = P.col(c);
         sub_state.v.col(centerline_offset + c) = PV.col(c);
       }
-      // Radial springs keep their rest offsets (world frame). Rotating them with
-      // the centerline frames, frozen per step, is not derived from an energy:
-      // measured, it settled the GF case on a fixed point 3x too soft. Fixed
-      // offsets are linear springs, exact for small rotations; the surface in
-      // the region carries its own rotation. Outside the regions the rebuild
-      // does rotate with the frames.
+      // Radial springs and boundary tethers keep their rest offsets (world
+      // frame). Rotating them with the centerline frames, frozen per step, is
+      // not derived from an energy: measured, it settled the GF case on a fixed
+      // point 3x too soft, and rotating only the boundary tethers made LF 50 mN
+      // unstable. Fixed offsets are linear springs, exact for small rotations;
+      // the price is that the tethers resist the cross-section's rotation at the
+      // region boundary, which makes large regions stiff (docs/hybrid.md).
+      // Outside the regions the rebuild does rotate with the frames.
       for (const auto& [e, v] : radial) sub.linear.offset[e] = line.binding[v].rest_offset;
     }
     sub_state.f_ext.setZero();
