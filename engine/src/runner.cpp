@@ -45,10 +45,13 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
   summary.mesh_path = (fs::path(options.out_dir) / "final.obj").string();
 
   std::FILE* trace = nullptr;
+  const bool tools = !scene.tools.empty();
   if (scene.outputs.trace) {
     trace = std::fopen(summary.trace_path.c_str(), "w");
     if (!trace) throw InputError(summary.trace_path, "cannot open for writing");
-    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J,wall_step_us\n");
+    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s,wall_step_us\n",
+                 tools ? ",tool_force_x_N,tool_force_y_N,tool_force_z_N,tool_torque_x_Nm,tool_torque_y_Nm,tool_torque_z_Nm"
+                       : "");
   }
 
   // Round, not truncate: duration / time_step is rarely an exact binary fraction.
@@ -68,9 +71,15 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
     for (const Profile::Stage& s : profile.stages) stage_us[s.name].push_back(s.microseconds);
     for (Event& e : world.takeEvents()) summary.events.push_back(std::move(e));
     if (trace) {
-      std::fprintf(trace, "%lld,%.9g,%.17g,%.17g,%.17g,%.17g,%.3f\n", static_cast<long long>(world.stepCount()),
-                   world.time(), world.forces().external_load_W.norm(), world.maxDisplacement(), world.kineticEnergy(),
-                   world.elasticEnergy(), profile.total_us);
+      const ForceReadout forces = world.forces();
+      std::fprintf(trace, "%lld,%.9g,%.17g,%.17g,%.17g,%.17g", static_cast<long long>(world.stepCount()), world.time(),
+                   forces.external_load_W.norm(), world.maxDisplacement(), world.kineticEnergy(), world.elasticEnergy());
+      if (tools) {
+        const Vec3& f = forces.tool_force_W;
+        const Vec3& m = forces.tool_torque_W;
+        std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", f.x(), f.y(), f.z(), m.x(), m.y(), m.z());
+      }
+      std::fprintf(trace, ",%.3f\n", profile.total_us);
     }
     const auto now = std::chrono::steady_clock::now();
     if (options.progress && (now - last_report > std::chrono::milliseconds(500) || k + 1 == total_steps)) {

@@ -268,6 +268,48 @@ void checkLoad(const LoadDef& load, const FieldPath& where) {
                                                    " s is before start " + formatNumber(load.start) + " s");
 }
 
+void checkTool(const ToolDef& tool, const FieldPath& where) {
+  switch (tool.kind) {
+    case tools::ToolKind::kScalpel:
+    case tools::ToolKind::kNeedle: break;
+    default:
+      throw InputError(where.field("kind").str(), "invalid ToolKind value " + std::to_string(static_cast<int>(tool.kind)));
+  }
+  switch (tool.mode) {
+    case tools::ToolMode::kKinematic:
+    case tools::ToolMode::kDynamic: break;
+    default:
+      throw InputError(where.field("mode").str(), "invalid ToolMode value " + std::to_string(static_cast<int>(tool.mode)));
+  }
+  // The tools module names its own fields ("ScalpelDef::mass"); keep its message
+  // and point at the tool that holds the def.
+  try {
+    if (tool.kind == tools::ToolKind::kScalpel) tools::validate(tool.scalpel);
+    else tools::validate(tool.needle);
+  } catch (const InputError& e) {
+    std::string field = e.where();
+    const auto sep = field.find("::");
+    if (sep != std::string::npos) field = field.substr(sep + 2);
+    if (where.str().find("::") == std::string::npos) std::replace(field.begin(), field.end(), '.', '/');
+    throw InputError(where.field(field).str(), messageOf(e));
+  }
+  const FieldPath keys = where.field("keyframes");
+  if (tool.keyframes.empty()) throw InputError(keys.str(), "a tool needs at least one keyframe");
+  for (std::size_t i = 0; i < tool.keyframes.size(); ++i) {
+    const tools::Keyframe& k = tool.keyframes[i];
+    checkFinite(k.time, keys.index(i).field("time"), "s");
+    if (i > 0 && !(k.time > tool.keyframes[i - 1].time))
+      throw InputError(keys.index(i).field("time").str(), "keyframe times must strictly increase, got " +
+                                                              formatNumber(k.time) + " s after " +
+                                                              formatNumber(tool.keyframes[i - 1].time) + " s");
+    checkFiniteVec3(k.X_WT.p_WT, keys.index(i).field("position"));
+    const double norm = k.X_WT.R_WT.norm();
+    if (!k.X_WT.R_WT.coeffs().allFinite() || !(std::abs(norm - 1.0) <= 1e-6))
+      throw InputError(keys.index(i).field("orientation").str(),
+                       "must be a unit quaternion [w, x, y, z] (|q| - 1 within 1e-6), got |q| = " + formatNumber(norm));
+  }
+}
+
 void checkScene(const SceneDef& scene, const FieldPath& root) {
   const FieldPath time_step = root.field("time_step");
   checkFinite(scene.time_step, time_step, "s");
@@ -324,6 +366,15 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
 
   const FieldPath loads = root.field("loads");
   for (std::size_t i = 0; i < scene.loads.size(); ++i) checkLoad(scene.loads[i], loads.index(i));
+
+  const FieldPath tool_path = root.field("tools");
+  for (std::size_t i = 0; i < scene.tools.size(); ++i) checkTool(scene.tools[i], tool_path.index(i));
+  try {
+    tissue::validate(scene.contact);
+  } catch (const InputError& e) {
+    const std::string field = e.where().substr(e.where().find('.') + 1);
+    throw InputError(root.field("contact").field(field).str(), messageOf(e));
+  }
 }
 
 // ---------------------------------------------------------------------------
@@ -476,6 +527,11 @@ constexpr EnumName<LoadDef::Target> kTargetNames[] = {
     {"vertex_normal", LoadDef::Target::kVertexNormal}, {"random_vertices", LoadDef::Target::kRandomVertices}};
 constexpr EnumName<LoadDef::Profile> kProfileNames[] = {
     {"step", LoadDef::Profile::kStep}, {"ramp", LoadDef::Profile::kRamp}};
+
+constexpr EnumName<tools::ToolKind> kToolKindNames[] = {
+    {"scalpel", tools::ToolKind::kScalpel}, {"needle", tools::ToolKind::kNeedle}};
+constexpr EnumName<tools::ToolMode> kToolModeNames[] = {
+    {"kinematic", tools::ToolMode::kKinematic}, {"dynamic", tools::ToolMode::kDynamic}};
 
 // Reads `object[key]` into `out` with `read` when present.
 template <typename T, typename Read>
@@ -667,6 +723,72 @@ LoadDef readLoad(const json& j, const std::string& where) {
   return load;
 }
 
+void readCoupling(const json& j, const std::string& where, tools::CouplingDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"linear_stiffness", "angular_stiffness", "damping_ratio"});
+  optional(j, where, "linear_stiffness", d.linear_stiffness, numberIn("N/m"));
+  optional(j, where, "angular_stiffness", d.angular_stiffness, numberIn("N m/rad"));
+  optional(j, where, "damping_ratio", d.damping_ratio, numberIn(""));
+}
+
+tools::Keyframe readKeyframe(const json& j, const std::string& where) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"time", "position", "orientation"});
+  tools::Keyframe key;
+  const json* time = Reader::find(j, "time");
+  if (!time) throw InputError(where + "/time", "missing required field \"time\" of a keyframe");
+  key.time = Reader::number(*time, where + "/time", "s");
+  const json* position = Reader::find(j, "position");
+  if (!position) throw InputError(where + "/position", "missing required field \"position\" of a keyframe");
+  key.X_WT.p_WT = Reader::vec3(*position, where + "/position", "m");
+  if (const json* q = Reader::find(j, "orientation")) {
+    const std::string w = where + "/orientation";
+    if (!q->is_array() || q->size() != 4)
+      throw InputError(w, "expected a quaternion as an array of 4 numbers [w, x, y, z], got " + describe(*q));
+    double c[4];
+    for (std::size_t i = 0; i < 4; ++i) c[i] = Reader::number((*q)[i], w + "/" + std::to_string(i), "");
+    key.X_WT.R_WT = Eigen::Quaterniond(c[0], c[1], c[2], c[3]);
+  }
+  return key;
+}
+
+ToolDef readTool(const json& j, const std::string& where) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"kind", "mode", "keyframes", "mass", "coupling", "arc_radius", "wire_radius",
+                               "arc_fraction", "segments"});
+  ToolDef tool;
+  const json* kind = Reader::find(j, "kind");
+  if (!kind) throw InputError(where + "/kind", "missing required field \"kind\" (\"scalpel\" or \"needle\")");
+  tool.kind = Reader::enumValue(*kind, where + "/kind", kToolKindNames);
+  optional(j, where, "mode", tool.mode,
+           [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kToolModeNames); });
+  if (tool.kind == tools::ToolKind::kScalpel) {
+    Reader::checkKindKeys(j, where, {"kind", "mode", "keyframes", "mass", "coupling"}, "a \"scalpel\" tool");
+    optional(j, where, "mass", tool.scalpel.mass, numberIn("kg"));
+    if (const json* c = Reader::find(j, "coupling")) readCoupling(*c, where + "/coupling", tool.scalpel.coupling);
+  } else {
+    optional(j, where, "mass", tool.needle.mass, numberIn("kg"));
+    if (const json* c = Reader::find(j, "coupling")) readCoupling(*c, where + "/coupling", tool.needle.coupling);
+    optional(j, where, "arc_radius", tool.needle.arc_radius, numberIn("m"));
+    optional(j, where, "wire_radius", tool.needle.wire_radius, numberIn("m"));
+    optional(j, where, "arc_fraction", tool.needle.arc_fraction, numberIn(""));
+    optional(j, where, "segments", tool.needle.segments, kInt);
+  }
+  const json* keys = Reader::find(j, "keyframes");
+  if (!keys) throw InputError(where + "/keyframes", "missing required field \"keyframes\"");
+  if (!keys->is_array()) throw InputError(where + "/keyframes", "expected an array of keyframes, got " + describe(*keys));
+  for (std::size_t i = 0; i < keys->size(); ++i)
+    tool.keyframes.push_back(readKeyframe((*keys)[i], where + "/keyframes/" + std::to_string(i)));
+  return tool;
+}
+
+void readContact(const json& j, const std::string& where, tissue::ContactResponseDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"stiffness", "damping"});
+  optional(j, where, "stiffness", d.stiffness, numberIn("N/m"));
+  optional(j, where, "damping", d.damping, numberIn("N s/m"));
+}
+
 void readOutputs(const json& j, const std::string& where, OutputDef& outputs) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"trace", "summary", "final_mesh"});
@@ -679,7 +801,7 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   SceneDef scene;
   scene.base_dir = base_dir;
   Reader::requireObject(j, "");
-  Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs"});
+  Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs", "tools", "contact"});
   optional(j, "", "name", scene.name, [](const json& v, const std::string& w) { return Reader::string(v, w); });
   const json* tissue = Reader::find(j, "tissue");
   if (!tissue) throw InputError("/tissue", "missing required field \"tissue\"");
@@ -691,6 +813,11 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
     if (!loads->is_array()) throw InputError("/loads", "expected an array of loads, got " + describe(*loads));
     for (std::size_t i = 0; i < loads->size(); ++i) scene.loads.push_back(readLoad((*loads)[i], "/loads/" + std::to_string(i)));
   }
+  if (const json* tools = Reader::find(j, "tools")) {
+    if (!tools->is_array()) throw InputError("/tools", "expected an array of tools, got " + describe(*tools));
+    for (std::size_t i = 0; i < tools->size(); ++i) scene.tools.push_back(readTool((*tools)[i], "/tools/" + std::to_string(i)));
+  }
+  if (const json* contact = Reader::find(j, "contact")) readContact(*contact, "/contact", scene.contact);
   if (const json* outputs = Reader::find(j, "outputs")) readOutputs(*outputs, "/outputs", scene.outputs);
   return scene;
 }

@@ -1,6 +1,9 @@
 #include <sutura/engine/world.hpp>
 
+#include <sutura/collision/collision_world.hpp>
+#include <sutura/tissue/contact_response.hpp>
 #include <sutura/tissue/integrator.hpp>
+#include <sutura/tools/tool_world.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/surface_model.hpp>
 
@@ -178,6 +181,104 @@ struct World::Impl {
                       scene.tissue.localization, scene.tissue.integrator);
   }
 
+  // Tools and contact: built only when the scene declares tools.
+  struct ToolSlot {
+    tools::ToolId id;
+    std::vector<collision::Shape> shapes_W;  // posed at the end of the last tools step
+    std::vector<tissue::ContactForce> loads;  // this step's contacts on it (forces on the tissue)
+  };
+  std::optional<tools::ToolWorld> tool_world;
+  std::optional<collision::CollisionWorld> collision_world;
+  std::vector<ToolSlot> tool_slots;
+  std::vector<int> feature_tool;  // Contact::tool_feature -> index into tool_slots
+  collision::CollisionOutput collision_out;
+  std::vector<collision::ToolShape> sweeps;
+  Points3 f_contact;  // N, this step's contact forces on the tissue
+  ForceReadout tool_readout;
+
+  static std::vector<collision::Shape> shapesOf(const tools::ToolWorld& world, tools::ToolId id) {
+    const tools::ToolShapes s = world.shapes(id);
+    std::vector<collision::Shape> out;
+    for (const collision::Box& b : s.boxes) out.emplace_back(b);
+    for (const collision::Capsule& c : s.capsules) out.emplace_back(c);
+    return out;
+  }
+
+  void buildTools() {
+    if (scene.tools.empty()) return;
+    tools::ToolWorldDef def;
+    def.time_step = scene.time_step;
+    def.gravity = scene.gravity;
+    tool_world.emplace(def);
+    for (std::size_t i = 0; i < scene.tools.size(); ++i) {
+      const ToolDef& t = scene.tools[i];
+      const std::string where = pointer("/tools", i);
+      tools::Trajectory trajectory = [&] {
+        try {
+          return tools::Trajectory(t.keyframes);
+        } catch (const InputError& e) {
+          throw InputError(where + "/keyframes", e.what());
+        }
+      }();
+      const tools::ToolMotionDef motion{t.mode, trajectory.keys().front().X_WT};
+      const tools::ToolId id = t.kind == tools::ToolKind::kScalpel ? tool_world->addScalpel(t.scalpel, motion)
+                                                                   : tool_world->addNeedle(t.needle, motion);
+      tool_world->setTrajectory(id, std::move(trajectory));
+      tool_slots.push_back({id, shapesOf(*tool_world, id), {}});
+      feature_tool.push_back(static_cast<int>(i));  // one contact feature per tool: its shapes share the penalty
+    }
+    collision_world.emplace(model.rest_positions, mesh.triangles, collision::CollisionWorldDef{});
+    f_contact = Points3::Zero(3, model.nodeCount());
+  }
+
+  // Stage "tools": the tools step with the last step's tissue reaction as loads.
+  void stepTools() {
+    for (ToolSlot& slot : tool_slots) {
+      for (const tissue::ContactForce& c : slot.loads)
+        tool_world->addLoad(slot.id, {-c.force_W, c.point_W, Vec3::Zero(), c.stiffness_W});
+    }
+    tool_world->step();
+  }
+
+  // Stage "collision": tool shapes swept over the step against the tissue now.
+  void collide() {
+    sweeps.clear();
+    for (std::size_t i = 0; i < tool_slots.size(); ++i) {
+      ToolSlot& slot = tool_slots[i];
+      std::vector<collision::Shape> end = shapesOf(*tool_world, slot.id);
+      for (std::size_t k = 0; k < end.size(); ++k)
+        sweeps.push_back(collision::linearSweep(static_cast<int>(i), slot.shapes_W[k], end[k]));
+      slot.shapes_W = std::move(end);
+    }
+    collision_world->step(state.x, sweeps, collision_out);
+  }
+
+  // Stage "contact": penalty forces on the tissue, lagged into f_ext; their
+  // reactions are the tools' loads for the next step.
+  void respond() {
+    f_contact.setZero();
+    const tissue::ContactResponse r =
+        tissue::applyContacts(scene.contact, collision_out.contacts, mesh.triangles, state.v, f_contact);
+    for (ToolSlot& slot : tool_slots) slot.loads.clear();
+    ForceReadout& out = tool_readout;
+    out.contact_force_W = r.reaction_W;
+    out.tool_force_W.setZero();
+    out.tool_torque_W.setZero();
+    out.tool_device_force_W.setZero();
+    out.contacts = static_cast<int>(r.forces.size());
+    for (const tissue::ContactForce& c : r.forces) {
+      ToolSlot& slot = tool_slots[feature_tool[c.tool_feature]];
+      slot.loads.push_back(c);
+      out.tool_force_W -= c.force_W;
+      out.tool_torque_W += (c.point_W - tool_world->pose(slot.id).p_WT).cross(-c.force_W);
+    }
+    for (const ToolSlot& slot : tool_slots) out.tool_device_force_W += tool_world->wrenches(slot.id).device_W.force_W;
+    out.external_load_W.setZero();  // scripted + user loads alone, before the contacts join them
+    for (Eigen::Index i = 0; i < state.f_ext.cols(); ++i) out.external_load_W += state.f_ext.col(i);
+    state.f_ext += f_contact;
+    if (localized) localized->externalForces() = state.f_ext;
+  }
+
   explicit Impl(const SceneDef& def)
       : scene((validate(def), def)),
         mesh(loadMesh(scene)),
@@ -186,6 +287,7 @@ struct World::Impl {
         integrator(model, scene.tissue.integrator),
         loads(resolveLoads(scene, mesh, model.pinned)) {
     buildLocalized();
+    buildTools();
   }
 
   void applyLoads(double t) {
@@ -245,6 +347,21 @@ bool World::step(double dt) {
   w.applyLoads(w.state.time + dt);
   w.profile.stages.push_back({"loads", microsecondsSince(stage_start)});
 
+  if (w.tool_world) {
+    if (dt != w.scene.time_step)
+      throw InputError("dt", "a scene with tools steps by its time_step " + std::to_string(w.scene.time_step) +
+                                 " s (the tools' frame), got " + std::to_string(dt));
+    stage_start = Clock::now();
+    w.stepTools();
+    w.profile.stages.push_back({"tools", microsecondsSince(stage_start)});
+    stage_start = Clock::now();
+    w.collide();
+    w.profile.stages.push_back({"collision", microsecondsSince(stage_start)});
+    stage_start = Clock::now();
+    w.respond();
+    w.profile.stages.push_back({"contact", microsecondsSince(stage_start)});
+  }
+
   stage_start = Clock::now();
   const tissue::StepReport report = w.solve(dt);
   w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
@@ -293,7 +410,11 @@ void World::clearUserLoads() { impl_->user_loads.clear(); }
 ForceReadout World::forces() const {
   const Impl& w = *impl_;
   ForceReadout out;
-  for (Eigen::Index i = 0; i < w.state.f_ext.cols(); ++i) out.external_load_W += w.state.f_ext.col(i);
+  if (w.tool_world) {
+    out = w.tool_readout;
+  } else {
+    for (Eigen::Index i = 0; i < w.state.f_ext.cols(); ++i) out.external_load_W += w.state.f_ext.col(i);
+  }
   Points3 f;
   tissue::computeForces(w.model, w.state.x, w.state.v, w.state.f_ext, f);
   for (int i = 0; i < w.model.nodeCount(); ++i) {

@@ -25,7 +25,9 @@ struct RunSummary {
 };
 
 // Trace columns: step, time_s, force_ext_N, max_displacement_m,
-// kinetic_energy_J, elastic_energy_J, then the timing columns, all named
+// kinetic_energy_J, elastic_energy_J, then, only when the scene has tools,
+// tool_force_{x,y,z}_N and tool_torque_{x,y,z}_Nm (ForceReadout::tool_force_W,
+// tool_torque_W), then the timing columns, all named
 // wall_*: wall_step_us. Everything but wall_* is deterministic.
 RunSummary runScene(const SceneDef& scene, const RunOptions& options);
 

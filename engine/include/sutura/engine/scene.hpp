@@ -4,10 +4,15 @@
 #pragma once
 
 #include <sutura/tissue/centerline.hpp>
+#include <sutura/tissue/contact_response.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/material.hpp>
 #include <sutura/tissue/vessel.hpp>
+#include <sutura/tools/needle.hpp>
+#include <sutura/tools/scalpel.hpp>
+#include <sutura/tools/tool_world.hpp>
+#include <sutura/tools/trajectory.hpp>
 
 #include <cstdint>
 #include <limits>
@@ -64,6 +69,18 @@ struct LoadDef {
   double end = std::numeric_limits<double>::infinity();  // s, load removed at this time
 };
 
+// A scripted tool: a scalpel or a needle following keyframes, kinematically
+// (pose = trajectory) or dynamically (pulled to it by the virtual coupling).
+struct ToolDef {
+  tools::ToolKind kind = tools::ToolKind::kScalpel;
+  tools::ToolMode mode = tools::ToolMode::kKinematic;
+  tools::ScalpelDef scalpel;  // kScalpel
+  tools::NeedleDef needle;    // kNeedle
+  // Poses X_WT of the tool frame (docs/tools.md); at least one, times strictly
+  // increasing; the tool starts at the first and holds the last.
+  std::vector<tools::Keyframe> keyframes;
+};
+
 struct OutputDef {
   bool trace = true;       // trace.csv
   bool summary = true;     // summary.json
@@ -77,6 +94,10 @@ struct SceneDef {
   double duration = 0.1;      // s
   Vec3 gravity = Vec3::Zero();  // m/s^2
   std::vector<LoadDef> loads;
+  // Tools touching the tissue. Empty: the world builds no ToolWorld and no
+  // CollisionWorld, and steps exactly as before tools existed.
+  std::vector<ToolDef> tools;
+  tissue::ContactResponseDef contact;  // penalty response of tool contacts (used only with tools)
   OutputDef outputs;
   std::string base_dir;  // where relative asset paths resolve (the scene file's folder)
 };

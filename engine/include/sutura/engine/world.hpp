@@ -36,6 +36,17 @@ struct RenderData {
 struct ForceReadout {
   Vec3 external_load_W = Vec3::Zero();  // scripted + user loads
   Vec3 clamp_reaction_W = Vec3::Zero();  // total force the pinned nodes exert on the tissue
+  // Scenes with tools (zero otherwise). Contact forces are not in external_load_W.
+  Vec3 contact_force_W = Vec3::Zero();  // total penalty force of the tool contacts on the tissue this step
+  // Total force the tissue exerts on the tools this step (the resultant of the
+  // contact reactions, -contact_force_W), and its moment about each tool's
+  // origin p_WT at the end of the step, summed over tools (N m).
+  Vec3 tool_force_W = Vec3::Zero();
+  Vec3 tool_torque_W = Vec3::Zero();
+  // What the ToolWorld applied to the tools this step (ToolWrenches::device_W,
+  // summed): the previous step's tissue reaction, as the tools consume it lagged.
+  Vec3 tool_device_force_W = Vec3::Zero();
+  int contacts = 0;  // contacts that pushed this step
 };
 
 class World {
@@ -50,7 +61,8 @@ class World {
 
   const SceneDef& scene() const;
 
-  // Advances by dt seconds (the scene's time_step if omitted). Returns false,
+  // Advances by dt seconds (the scene's time_step if omitted). A scene with
+  // tools steps only by its time_step (the tools' frame); another dt throws InputError. Returns false,
   // without advancing, once the world has halted on an instability (reported
   // as an EventKind::kInstability event; the state is the last finite one).
   // @throws InputError if dt is not positive and finite.

@@ -1,0 +1,164 @@
+// Tools touching the tissue through the public World API.
+#include <sutura/engine/runner.hpp>
+#include <sutura/engine/world.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+namespace sutura {
+namespace {
+
+const std::string kSource = SUTURA_SOURCE_DIR;
+
+// The needle of assets/scenes/probe.json: arc rotated 45 deg about z so that its
+// tip is the lowest point, tip sphere just touching the top of the wall at
+// mid-span at t = 0 and `press` metres lower from `ramp` seconds on.
+std::string probeScene(double press, double ramp, const std::string& model = "surface",
+                       const std::string& extra = "") {
+  const double y0 = 3.2e-3, y1 = y0 - press;
+  return R"({"tissue": {"mesh": {"asset": ")" + kSource + R"(/assets/vessel.obj"}, "model": ")" + model +
+         R"(", "pins": [{"kind": "ends"}]},
+    "tools": [{"kind": "needle", "mode": "kinematic", "keyframes": [
+      {"time": 0.0, "position": [5.0e-3, )" + std::to_string(y0) + R"(, 30.0e-3], "orientation": [0.9238795325112867, 0, 0, 0.3826834323650898]},
+      {"time": )" + std::to_string(ramp) + R"(, "position": [5.0e-3, )" + std::to_string(y1) + R"(, 30.0e-3], "orientation": [0.9238795325112867, 0, 0, 0.3826834323650898]}]}])" +
+         extra + "}";
+}
+
+TEST(ToolsContact, SceneWithoutToolsHasNoToolStages) {
+  World world = World::fromSceneJson(R"({"tissue": {"pins": [{"kind": "ends"}]}})");
+  ASSERT_TRUE(world.step());
+  for (const Profile::Stage& s : world.lastProfile().stages) {
+    EXPECT_STRNE(s.name, "tools");
+    EXPECT_STRNE(s.name, "collision");
+    EXPECT_STRNE(s.name, "contact");
+  }
+  EXPECT_EQ(world.forces().tool_force_W.norm(), 0.0);
+}
+
+TEST(ToolsContact, StagesAndActionReaction) {
+  World world = World::fromSceneJson(probeScene(0.15e-3, 0.05));
+  Vec3 previous_tool_force = Vec3::Zero();
+  int touching_steps = 0;
+  for (int k = 0; k < 80; ++k) {
+    ASSERT_TRUE(world.step());
+    const ForceReadout f = world.forces();
+    // The tool's force is the resultant of the tissue's reaction.
+    const double scale = std::max(1e-12, f.contact_force_W.norm());
+    EXPECT_LE((f.tool_force_W + f.contact_force_W).norm(), 1e-14 * scale);
+    // The ToolWorld was loaded with the last step's reaction: the kinematic
+    // tool's device force is exactly that.
+    EXPECT_LE((f.tool_device_force_W - previous_tool_force).norm(), 1e-14 * std::max(1e-12, previous_tool_force.norm()));
+    // Contact forces are not scripted loads.
+    EXPECT_EQ(f.external_load_W.norm(), 0.0);
+    previous_tool_force = f.tool_force_W;
+    if (f.contacts > 0) ++touching_steps;
+  }
+  EXPECT_GT(touching_steps, 40);
+  // Pressed down on the top of the wall: the tissue pushes the tool up.
+  EXPECT_GT(previous_tool_force.y(), 0.0);
+  std::vector<std::string> names;
+  for (const Profile::Stage& s : world.lastProfile().stages) names.push_back(s.name);
+  const std::vector<std::string> expected = {"loads", "tools", "collision", "contact", "solve"};
+  EXPECT_EQ(names, expected);
+}
+
+TEST(ToolsContact, PressedProbeSettlesOnTheClampReaction) {
+  World world = World::fromSceneJson(probeScene(0.15e-3, 0.05));
+  for (int k = 0; k < 600; ++k) ASSERT_TRUE(world.step());
+  const ForceReadout f = world.forces();
+  const double error = (f.tool_force_W - f.clamp_reaction_W).norm() / f.tool_force_W.norm();
+  std::printf("probe 0.15 mm: tool force (%.6g, %.6g, %.6g) N, clamp reaction (%.6g, %.6g, %.6g) N, error %.3g%%, "
+              "indentation %.4g m, kinetic energy %.3g J\n",
+              f.tool_force_W.x(), f.tool_force_W.y(), f.tool_force_W.z(), f.clamp_reaction_W.x(), f.clamp_reaction_W.y(),
+              f.clamp_reaction_W.z(), 100 * error, world.maxDisplacement(), world.kineticEnergy());
+  EXPECT_GT(f.tool_force_W.y(), 1e-4);
+  EXPECT_LT(error, 0.01);
+}
+
+TEST(ToolsContact, LocalizedSceneFollowsTheContact) {
+  World world = World::fromSceneJson(probeScene(0.15e-3, 0.05, "lr"));
+  for (int k = 0; k < 100; ++k) ASSERT_TRUE(world.step());
+  const ForceReadout f = world.forces();
+  EXPECT_GT(f.contacts, 0);
+  EXPECT_GT(world.maxDisplacement(), 1e-6);  // the region formed around the contacted vertices
+  EXPECT_LE((f.tool_force_W + f.contact_force_W).norm(), 1e-14 * f.contact_force_W.norm());
+}
+
+TEST(ToolsContact, SceneErrorsNameTheField) {
+  auto whereOf = [](const std::string& json) {
+    try {
+      parseScene(json);
+    } catch (const InputError& e) {
+      return std::string(e.where());
+    }
+    return std::string("<no error>");
+  };
+  const std::string head = R"({"tissue": {}, "tools": [)";
+  EXPECT_EQ(whereOf(head + R"({"kind": "knife", "keyframes": []}]})"), "/tools/0/kind");
+  EXPECT_EQ(whereOf(head + R"({"kind": "needle", "keyframes": []}]})"), "/tools/0/keyframes");
+  EXPECT_EQ(whereOf(head + R"({"kind": "needle", "keyframes": [{"time": 0, "position": [0,0,0]}, {"time": 0, "position": [0,0,0]}]}]})"),
+            "/tools/0/keyframes/1/time");
+  EXPECT_EQ(whereOf(head + R"({"kind": "scalpel", "keyframes": [{"time": 0, "position": [0,0,0], "orientation": [2,0,0,0]}]}]})"),
+            "/tools/0/keyframes/0/orientation");
+  EXPECT_EQ(whereOf(head + R"({"kind": "scalpel", "arc_radius": 1, "keyframes": [{"time": 0, "position": [0,0,0]}]}]})"),
+            "/tools/0/arc_radius");
+  EXPECT_EQ(whereOf(head + R"({"kind": "needle", "wire_radius": -1, "keyframes": [{"time": 0, "position": [0,0,0]}]}]})"),
+            "/tools/0/wire_radius");
+  EXPECT_EQ(whereOf(head + R"({"kind": "needle", "mode": "static", "keyframes": [{"time": 0, "position": [0,0,0]}]}]})"),
+            "/tools/0/mode");
+  EXPECT_EQ(whereOf(R"({"tissue": {}, "contact": {"stiffness": 0}})"), "/contact/stiffness");
+  EXPECT_EQ(whereOf(R"({"tissue": {}, "contact": {"stifness": 1}})"), "/contact/stifness");
+  const SceneDef ok = parseScene(head + R"({"kind": "needle", "mode": "dynamic", "segments": 6,
+      "keyframes": [{"time": 0, "position": [0,0,0]}, {"time": 1, "position": [0,1e-3,0], "orientation": [0,0,0,1]}]}],
+      "contact": {"stiffness": 5, "damping": 0.01}})");
+  ASSERT_EQ(ok.tools.size(), 1u);
+  EXPECT_EQ(ok.tools[0].kind, tools::ToolKind::kNeedle);
+  EXPECT_EQ(ok.tools[0].mode, tools::ToolMode::kDynamic);
+  EXPECT_EQ(ok.tools[0].needle.segments, 6);
+  EXPECT_EQ(ok.tools[0].keyframes[1].X_WT.R_WT.z(), 1.0);
+  EXPECT_EQ(ok.contact.stiffness, 5.0);
+  EXPECT_EQ(ok.contact.damping, 0.01);
+  // A tools scene steps by its own frame only.
+  World world = World::fromSceneJson(probeScene(0.15e-3, 0.05));
+  EXPECT_THROW(world.step(0.5e-3), InputError);
+}
+
+void runAsset(const std::string& name) {
+  const SceneDef scene = loadSceneFile(kSource + "/assets/scenes/" + name + ".json");
+  RunOptions options;
+  options.out_dir = std::string(SUTURA_BINARY_DIR) + "/test_out/" + name;
+  const RunSummary s = runScene(scene, options);
+  EXPECT_FALSE(s.halted) << name;
+  EXPECT_EQ(s.steps, std::llround(scene.duration / scene.time_step)) << name;
+  for (const Event& e : s.events) EXPECT_NE(e.kind, EventKind::kInstability) << name << ": " << e.detail;
+  std::ifstream trace(s.trace_path);
+  std::string header, line, last;
+  std::getline(trace, header);
+  EXPECT_NE(header.find(",tool_force_x_N,tool_force_y_N,tool_force_z_N,tool_torque_x_Nm"), std::string::npos);
+  while (std::getline(trace, line)) last = line;
+  // Columns 7..9: tool force at the last step; the wall pushes the tool up, held.
+  std::vector<double> cols;
+  std::size_t at = 0;
+  while (at != std::string::npos) {
+    const std::size_t next = last.find(',', at);
+    cols.push_back(std::stod(last.substr(at, next == std::string::npos ? next : next - at)));
+    at = next == std::string::npos ? next : next + 1;
+  }
+  ASSERT_GE(cols.size(), 13u);
+  std::printf("%s: final tool force (%.5g, %.5g, %.5g) N, max displacement %.4g m, kinetic energy %.3g J\n",
+              name.c_str(), cols[6], cols[7], cols[8], cols[3], cols[4]);
+  EXPECT_GT(cols[7], 0.0) << name;
+  EXPECT_LT(cols[4], 1e-9) << name;  // held still at the end: no chatter
+}
+
+TEST(ToolsContact, PressAndProbeScenesRunStable) {
+  runAsset("press");
+  runAsset("probe");
+}
+
+}  // namespace
+}  // namespace sutura
