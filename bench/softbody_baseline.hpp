@@ -67,27 +67,8 @@ inline std::vector<std::uint8_t> clampedEnds(const tissue::TriangleMesh& mesh) {
   return pinned;
 }
 
-// The engine's group-load draw (engine/src/world.cpp): mt19937_64(seed), partial
-// Fisher-Yates over the free vertices in index order. Must stay bit-identical to it.
-inline std::vector<int> drawFreeVertices(int count, std::uint64_t seed, const std::vector<std::uint8_t>& pinned) {
-  std::vector<int> free;
-  for (int i = 0; i < static_cast<int>(pinned.size()); ++i) {
-    if (!pinned[i]) free.push_back(i);
-  }
-  if (count < 0 || count > static_cast<int>(free.size())) {
-    throw std::invalid_argument("drawFreeVertices: count " + std::to_string(count) + " but " +
-                                std::to_string(free.size()) + " vertices are free");
-  }
-  std::mt19937_64 rng(seed);
-  std::vector<int> chosen;
-  for (int k = 0; k < count; ++k) {
-    const std::size_t remaining = free.size() - k;
-    const std::size_t pick = k + static_cast<std::size_t>(rng() % remaining);
-    std::swap(free[k], free[pick]);
-    chosen.push_back(free[k]);
-  }
-  return chosen;
-}
+// The engine's group-load draw, the same function the engine calls.
+using tissue::drawFreeVertices;
 
 // Constant (dead) nodal forces, N, in the world frame.
 struct NodeLoads {

@@ -14,8 +14,8 @@ namespace sutura::collision {
 
 // ---------------------------------------------------------------- shape bounds
 
-// The same expressions as mesh_contact.cpp's cull, so a pipeline that culls with
-// these boxes tests exactly the triangles brute force tests (bit for bit).
+// mesh_contact.cpp's brute-force cull uses these same functions, so a pipeline
+// that culls with them tests exactly the triangles brute force tests (bit for bit).
 Aabb boundsOf(const Sphere& s) { return {s.p_WC.array() - s.radius, s.p_WC.array() + s.radius}; }
 Aabb boundsOf(const Capsule& c) {
   return {c.p_WA.cwiseMin(c.p_WB).array() - c.radius, c.p_WA.cwiseMax(c.p_WB).array() + c.radius};

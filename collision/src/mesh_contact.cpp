@@ -1,6 +1,7 @@
 #include <sutura/collision/mesh_contact.hpp>
 
 #include <sutura/collision/box_triangle.hpp>
+#include <sutura/collision/broad_phase.hpp>
 #include <sutura/collision/capsule_triangle.hpp>
 #include <sutura/collision/sphere_triangle.hpp>
 
@@ -14,19 +15,6 @@
 namespace sutura::collision {
 
 namespace {
-
-struct Aabb {
-  Vec3 lo, hi;
-};
-
-Aabb boundsOf(const Sphere& s) { return {s.p_WC.array() - s.radius, s.p_WC.array() + s.radius}; }
-Aabb boundsOf(const Capsule& c) {
-  return {c.p_WA.cwiseMin(c.p_WB).array() - c.radius, c.p_WA.cwiseMax(c.p_WB).array() + c.radius};
-}
-Aabb boundsOf(const Box& b) {
-  const Vec3 e = b.X_WB.R_WT.normalized().toRotationMatrix().cwiseAbs() * b.half_extents;
-  return {b.X_WB.p_WT - e, b.X_WB.p_WT + e};
-}
 
 // Shapes are checked before the cull, so a bad shape never passes silently
 // because no triangle was near it.

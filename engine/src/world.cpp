@@ -70,25 +70,6 @@ struct ResolvedLoad {
   std::vector<Vec3> force_at_full;  // N per vertex
 };
 
-// Deterministic on every platform: mt19937_64 is specified exactly by the
-// standard, and the draw avoids the implementation-defined distributions.
-std::vector<int> drawVertices(int count, std::uint64_t seed, const std::vector<std::uint8_t>& pinned) {
-  std::vector<int> free;
-  for (int i = 0; i < static_cast<int>(pinned.size()); ++i) {
-    if (!pinned[i]) free.push_back(i);
-  }
-  std::mt19937_64 rng(seed);
-  std::vector<int> chosen;
-  // Partial Fisher-Yates with rejection-free modulo on 64 bits (bias < 1e-15).
-  for (int k = 0; k < count; ++k) {
-    const std::size_t remaining = free.size() - k;
-    const std::size_t pick = k + static_cast<std::size_t>(rng() % remaining);
-    std::swap(free[k], free[pick]);
-    chosen.push_back(free[k]);
-  }
-  return chosen;
-}
-
 std::vector<ResolvedLoad> resolveLoads(const SceneDef& scene, const tissue::TriangleMesh& mesh,
                                        const std::vector<std::uint8_t>& pinned) {
   const int n = mesh.vertexCount();
@@ -114,7 +95,7 @@ std::vector<ResolvedLoad> resolveLoads(const SceneDef& scene, const tissue::Tria
         throw InputError(where + "/count", "asks for " + std::to_string(def.count) + " vertices but only " +
                                                std::to_string(free_count) + " are free");
       }
-      load.vertices = drawVertices(def.count, def.seed, pinned);
+      load.vertices = tissue::drawFreeVertices(def.count, def.seed, pinned);
       const Vec3 per_vertex = (def.force / def.count) * def.direction.normalized();
       load.force_at_full.assign(load.vertices.size(), per_vertex);
     }

@@ -33,20 +33,7 @@ const CenterlineCalibration& calibration() {
 }
 
 // The 10 GF vertices, drawn as the engine draws them (seed 1, free vertices).
-std::vector<int> gfVertices() {
-  std::vector<int> free;
-  for (int i = 0; i < vessel().surface.nodeCount(); ++i) {
-    if (!vessel().surface.pinned[i]) free.push_back(i);
-  }
-  std::mt19937_64 rng(1);
-  std::vector<int> out;
-  for (int k = 0; k < 10; ++k) {
-    const std::size_t pick = k + static_cast<std::size_t>(rng() % (free.size() - k));
-    std::swap(free[k], free[pick]);
-    out.push_back(free[k]);
-  }
-  return out;
-}
+std::vector<int> gfVertices() { return drawFreeVertices(10, 1, vessel().surface.pinned); }
 
 TEST(LocalizedBody, CalibrationFitsTheThreeTargets) {
   const CenterlineCalibration& c = calibration();

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <numeric>
+#include <random>
 #include <sstream>
 
 namespace sutura::tissue {
@@ -181,6 +182,25 @@ void validateMesh(const TriangleMesh& mesh, const std::string& source, const Mes
       throw InputError(pre + "triangles", msg.str());
     }
   }
+}
+
+std::vector<int> drawFreeVertices(int count, std::uint64_t seed, const std::vector<std::uint8_t>& pinned) {
+  std::vector<int> free;
+  for (int i = 0; i < static_cast<int>(pinned.size()); ++i) {
+    if (!pinned[i]) free.push_back(i);
+  }
+  if (count < 0 || count > static_cast<int>(free.size())) {
+    throw InputError("count", "asks for " + std::to_string(count) + " vertices but only " + std::to_string(free.size()) +
+                                  " are free");
+  }
+  std::mt19937_64 rng(seed);
+  std::vector<int> chosen;
+  for (int k = 0; k < count; ++k) {
+    const std::size_t pick = k + static_cast<std::size_t>(rng() % (free.size() - k));  // 64-bit modulo: bias < 1e-15
+    std::swap(free[k], free[pick]);
+    chosen.push_back(free[k]);
+  }
+  return chosen;
 }
 
 TriangleMesh loadObj(const std::string& path) {

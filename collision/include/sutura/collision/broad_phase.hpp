@@ -36,7 +36,7 @@ struct Aabb {
 // A tool shape of any kind, as the contact kernels take it.
 using Shape = std::variant<Sphere, Capsule, Box>;
 
-// Tight boxes of posed shapes (the same expressions mesh_contact.cpp culls with).
+// Tight boxes of posed shapes (mesh_contact.cpp's brute-force cull uses them too).
 Aabb boundsOf(const Sphere& shape);
 Aabb boundsOf(const Capsule& shape);
 Aabb boundsOf(const Box& shape);

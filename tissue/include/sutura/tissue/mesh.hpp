@@ -3,6 +3,7 @@
 
 #include <sutura/core/types.hpp>
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,13 @@ struct MeshCheckOptions {
 // is required) or inward normals. `source` prefixes the message (a file name).
 void validateMesh(const TriangleMesh& mesh, const std::string& source = "mesh",
                   const MeshCheckOptions& options = {});
+
+// `count` distinct free (unpinned) vertices drawn with `seed`: a partial
+// Fisher-Yates over the free vertices in index order with std::mt19937_64,
+// whose output the standard fixes, so every platform draws the same vertices
+// (the implementation-defined std distributions are avoided). Throws
+// InputError if fewer than `count` vertices are free.
+std::vector<int> drawFreeVertices(int count, std::uint64_t seed, const std::vector<std::uint8_t>& pinned);
 
 // Reads a triangle OBJ (through tinyobjloader); faces with more than three
 // corners are rejected rather than silently fan-triangulated.
