@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <unistd.h>
+
 namespace {
 
 int usage(int code) {
@@ -47,6 +49,7 @@ int runCommand(const std::vector<std::string>& args) {
   sutura::RunOptions options;
   options.out_dir = out_dir.empty() ? "out/" + scene.name : out_dir;
   options.progress = &std::cerr;
+  options.progress_in_place = isatty(STDERR_FILENO) != 0;
   const sutura::RunSummary s = sutura::runScene(scene, options);
   std::fprintf(stderr, "%lld steps, %.4f s simulated; wall per step: median %.1f us, p99 %.1f us, max %.1f us\n",
                static_cast<long long>(s.steps), s.simulated_time, s.median_us, s.p99_us, s.max_us);

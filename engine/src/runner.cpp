@@ -84,13 +84,14 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
     const auto now = std::chrono::steady_clock::now();
     if (options.progress && (now - last_report > std::chrono::milliseconds(500) || k + 1 == total_steps)) {
       const double elapsed = std::chrono::duration<double>(now - wall_start).count();
-      *options.progress << "\rstep " << (k + 1) << "/" << total_steps << "  t = " << world.time() << " s  "
-                        << static_cast<long long>((k + 1) / std::max(elapsed, 1e-9)) << " steps/s" << std::flush;
+      *options.progress << (options.progress_in_place ? "\r" : "") << "step " << (k + 1) << "/" << total_steps << "  t = " << world.time() << " s  "
+                        << static_cast<long long>((k + 1) / std::max(elapsed, 1e-9)) << " steps/s"
+                        << (options.progress_in_place ? "" : "\n") << std::flush;
       last_report = now;
     }
   }
   for (Event& e : world.takeEvents()) summary.events.push_back(std::move(e));  // the halting step's events
-  if (options.progress) *options.progress << "\n";
+  if (options.progress && options.progress_in_place) *options.progress << "\n";
   if (trace) std::fclose(trace);
 
   summary.steps = world.stepCount();

@@ -13,6 +13,7 @@ namespace sutura {
 struct RunOptions {
   std::string out_dir = "out";     // created if missing
   std::ostream* progress = nullptr;  // progress lines (steps, simulated time, step rate); null: quiet
+  bool progress_in_place = false;    // a terminal: rewrite one line with '\r' instead of a line per report
 };
 
 struct RunSummary {
