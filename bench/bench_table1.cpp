@@ -98,7 +98,6 @@ struct Run {
   bool halted = false;
   Frames frames;
   std::vector<double> deflection;  // per frame
-  double max_profile_rebuild_us = 0;
   std::string stages;  // median µs per stage
 };
 
@@ -107,8 +106,6 @@ Run runWorld(const SceneDef& scene, const bench::NodeLoads& loads, int frames) {
   Run r;
   std::vector<double> us;
   std::vector<std::pair<std::string, std::vector<double>>> stage_us;
-  const tissue::MassSpringModel* rest = nullptr;
-  (void)rest;
   const Points3 rest_x = *world.renderData().positions;
   for (int f = 0; f < frames; ++f) {
     if (!world.step()) {

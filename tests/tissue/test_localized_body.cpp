@@ -122,12 +122,10 @@ TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
   for (int f = 0; f < 2000; ++f) {
     const double z = z0 + speed * (f + 1) * dt;
     const int ring = static_cast<int>(std::floor(z / spacing));
-    const double w = z / spacing - ring;
     hybrid.externalForces().setZero();
     // Even rings only, so the load line stays on one side of the staggered mesh.
     const int a = ring - ring % 2, b = a + 2;
     const double wa = 1.0 - (z / spacing - a) / 2.0;
-    (void)w;
     hybrid.externalForces().col(a * v.def.around) = Vec3(-0.02 * wa, 0, 0);
     hybrid.externalForces().col(b * v.def.around) = Vec3(-0.02 * (1 - wa), 0, 0);
     const StepReport r = hybrid.step(dt);

@@ -394,7 +394,7 @@ struct LocalizedBody::Impl {
 
   // After the solve, every check_interval frames: grow while the boundary still
   // moves, release what has settled away from the loads.
-  void checkRegion(double dt, bool allow_release = true) {
+  void checkRegion(bool allow_release = true) {
     if (forced || ldef.simulate_all || ++frames_since_check < ldef.check_interval) return;
     frames_since_check = 0;
     const std::vector<int> now = currentLoads();
@@ -425,7 +425,6 @@ struct LocalizedBody::Impl {
         ++released;
       }
     }
-    (void)dt;
     // Release in batches (a tenth of the region, or all of it) so rebuilds stay rare.
     const bool release = allow_release && released > 0 && (released * 10 >= static_cast<int>(region.size()) || keep.empty());
     if (grow) {
@@ -474,7 +473,7 @@ StepReport LocalizedBody::step(double dt) {
   const StepReport r = b.integrator->step(b.sub, b.sub_state, dt);
   if (r.stable) {
     b.scatter();
-    b.checkRegion(dt);
+    b.checkRegion();
   }
   return r;
 }
@@ -494,7 +493,7 @@ double LocalizedBody::solveStatic(double tolerance) {
     b.scatter();
     const int rebuilds = b.report.rebuilds;
     b.frames_since_check = b.ldef.check_interval;  // check now
-    b.checkRegion(0.0, /*release=*/false);
+    b.checkRegion(/*allow_release=*/false);
     const bool grew = b.report.rebuilds != rebuilds;
     const double change = (b.X - before).cwiseAbs().maxCoeff();
     if (!grew && (b.kind == LocalizedKind::kLR || change <= 1e-12 * std::max(1e-9, (b.X - b.surface.rest_positions).cwiseAbs().maxCoeff()))) break;
