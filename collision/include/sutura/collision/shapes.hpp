@@ -31,4 +31,19 @@ struct TriangleGeom {
   Vec3 p_WA, p_WB, p_WC;
 };
 
+// The cutting edge, heel A to tip B, in W.
+struct EdgeSegment {
+  Vec3 p_WA = Vec3::Zero();
+  Vec3 p_WB = Vec3::Zero();
+};
+
+// A blade as the tissue sees it (the cutting code takes this, never a tool
+// type): the cutting edge at the start and end of the step, in W.
+struct BladeView {
+  EdgeSegment start;
+  EdgeSegment end;
+  Vec3 normal_W = Vec3::UnitZ();  // blade-plane normal at the end of the step
+  Vec3 p_WTip = Vec3::Zero();     // at the end of the step
+};
+
 }  // namespace sutura::collision

@@ -92,18 +92,10 @@ struct ToolWrenches {
   Wrench device_W;
 };
 
-// The cutting edge, heel A to tip B, in W.
-struct EdgeSegment {
-  Vec3 p_WA = Vec3::Zero();
-  Vec3 p_WB = Vec3::Zero();
-};
-// The blade's sweep over the last step, for the cut: edge at its start and end.
-struct BladeView {
-  EdgeSegment start;
-  EdgeSegment end;
-  Vec3 normal_W = Vec3::UnitZ();  // blade-plane normal (T +z) at the end
-  Vec3 p_WTip = Vec3::Zero();     // at the end
-};
+// The blade as tissue sees it lives at the bottom of the ladder (collision/shapes.hpp),
+// so the cutting code in tissue/ can take it without knowing any tool type.
+using collision::BladeView;
+using collision::EdgeSegment;
 struct ScalpelView {
   collision::Box blade;
   collision::Box handle;
