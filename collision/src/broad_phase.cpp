@@ -30,16 +30,7 @@ Aabb boundsOf(const Shape& shape) {
 
 namespace {
 
-void checkShape(const Sphere& s) {
-  detail::checkFinite(s.p_WC, "Sphere::p_WC");
-  detail::checkRadius(s.radius, "Sphere::radius");
-}
-void checkShape(const Capsule& c) {
-  detail::checkFinite(c.p_WA, "Capsule::p_WA");
-  detail::checkFinite(c.p_WB, "Capsule::p_WB");
-  detail::checkRadius(c.radius, "Capsule::radius");
-}
-void checkShape(const Box& b) { detail::checkBox(b); }
+using detail::checkShape;
 void checkShape(const Shape& shape) {
   std::visit([](const auto& s) { checkShape(s); }, shape);
 }

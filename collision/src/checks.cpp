@@ -97,4 +97,15 @@ Side sideOf(const Vec3& normal_W, const Vec3& n_triangle) {
   return normal_W.dot(n_triangle) >= -kSideTolerance ? Side::kFront : Side::kBack;
 }
 
+void checkShape(const Sphere& s) {
+  checkFinite(s.p_WC, "Sphere::p_WC");
+  checkRadius(s.radius, "Sphere::radius");
+}
+
+void checkShape(const Capsule& c) {
+  checkFinite(c.p_WA, "Capsule::p_WA");
+  checkFinite(c.p_WB, "Capsule::p_WB");
+  checkRadius(c.radius, "Capsule::radius");
+}
+
 }  // namespace sutura::collision::detail

@@ -13,6 +13,11 @@ void checkFinite(const Vec3& p, const char* where);
 void checkRadius(double radius, const char* where);
 // Finite pose, unit quaternion (to 1e-9), finite half extents >= 0.
 void checkBox(const Box& box);
+// A posed shape's own checks (centre, ends, radius; the box's pose and extents),
+// run before any cull so a bad shape never passes because no triangle was near.
+void checkShape(const Sphere& s);
+void checkShape(const Capsule& c);
+inline void checkShape(const Box& b) { checkBox(b); }
 // Finite vertices and |AB x AC| >= 1e-14 |longest edge|^2. Returns the unit normal.
 Vec3 checkTriangle(const TriangleGeom& triangle);
 

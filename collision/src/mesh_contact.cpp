@@ -18,16 +18,7 @@ namespace {
 
 // Shapes are checked before the cull, so a bad shape never passes silently
 // because no triangle was near it.
-void checkShape(const Sphere& s) {
-  detail::checkFinite(s.p_WC, "Sphere::p_WC");
-  detail::checkRadius(s.radius, "Sphere::radius");
-}
-void checkShape(const Capsule& c) {
-  detail::checkFinite(c.p_WA, "Capsule::p_WA");
-  detail::checkFinite(c.p_WB, "Capsule::p_WB");
-  detail::checkRadius(c.radius, "Capsule::radius");
-}
-void checkShape(const Box& b) { detail::checkBox(b); }
+using detail::checkShape;
 
 TriangleContact kernel(const Sphere& s, const TriangleGeom& t) { return sphereTriangle(s, t); }
 TriangleContact kernel(const Capsule& c, const TriangleGeom& t) { return capsuleTriangle(c, t); }

@@ -49,7 +49,7 @@ TEST(SurfaceModel, MassAndSpringCountsFollowTheMesh) {
 // adds PL/(4 kappa G A) (Timoshenko, kappa = 1/2 for a thin tube), about 30%
 // more, so the reference is their sum. The edge-spring membrane realises an
 // effective Poisson ratio near 1/3 (Van Gelder), which sets G = E / (2 (1 + 1/3)).
-TEST(SurfaceModel, ClampedVesselMidSpanLoadMatchesTubeBeam) {
+TEST(SurfaceModel, ClampedVesselMidSpanLoadAgreesWithThinWalledTubeBeam) {
   const VesselDef vessel;
   const TriangleMesh mesh = makeVessel(vessel);
   const MaterialDef material;
