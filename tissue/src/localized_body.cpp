@@ -516,21 +516,22 @@ double LocalizedBody::kineticEnergy() const {
 double LocalizedBody::elasticEnergy() const {
   const Impl& b = *impl_;
   double e = tissue::elasticEnergy(b.surface, b.X);
-  if (b.kind == LocalizedKind::kHybrid && b.integrator) {
-    // Centerline and radial springs: the sub-system's own linear and centerline terms.
-    MassSpringModel extra;
-    extra.mass = b.sub.mass;
-    extra.drag = b.sub.drag;
-    extra.pinned = b.sub.pinned;
-    extra.rest_positions = b.sub.rest_positions;
-    extra.linear = b.sub.linear;
-    for (int e2 = 0; e2 < b.sub.springs.size(); ++e2) {
-      if (b.sub.springs.i[e2] >= b.centerline_offset) {
-        extra.springs.add(b.sub.springs.i[e2], b.sub.springs.j[e2], b.sub.springs.stiffness[e2],
-                          b.sub.springs.rest_length[e2], 0.0);
-      }
+  if (b.kind != LocalizedKind::kHybrid || !b.integrator) return e;
+  // Plus the centerline's stretch springs and every linear spring (centerline
+  // curvature, radial springs, boundary tethers) of the coupled system.
+  const SpringSet& s = b.sub.springs;
+  for (int k = 0; k < s.size(); ++k) {
+    if (s.i[k] < b.centerline_offset) continue;  // surface springs are counted above
+    const double stretch = (b.sub_state.x.col(s.i[k]) - b.sub_state.x.col(s.j[k])).norm() - s.rest_length[k];
+    e += 0.5 * s.stiffness[k] * stretch * stretch;
+  }
+  const LinearSpringSet& ls = b.sub.linear;
+  for (int k = 0; k < ls.size(); ++k) {
+    Vec3 stretch = -ls.offset[k];
+    for (int m = 0; m < 3; ++m) {
+      if (ls.nodes[k][m] >= 0) stretch += ls.coefficients[k][m] * b.sub_state.x.col(ls.nodes[k][m]);
     }
-    e += tissue::elasticEnergy(extra, b.sub_state.x);
+    e += 0.5 * ls.stiffness[k] * stretch.squaredNorm();
   }
   return e;
 }
