@@ -95,8 +95,9 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
     } else {
       // Backward Euler in the velocity increment dv:
       //   r(dv) = M dv - h f(x + h (v + dv), v + dv) = 0,
-      // Jacobian M + h C + h^2 K. Implicit Euler re-linearises at every
-      // iterate (Newton); the fast variant keeps the rest-state matrix (chord).
+      // Jacobian M + h C + h^2 K. Implicit Euler iterates to the tolerance on
+      // the tangent (modified Newton, below); the fast variant keeps the
+      // rest-state matrix and runs a fixed number of chord iterations.
       const bool newton = def_.kind == IntegratorKind::kImplicitEuler;
       if (!newton && s.prefactored_h != h) {
         s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
