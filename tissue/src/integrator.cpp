@@ -53,6 +53,8 @@ struct Integrator::Impl {
   Eigen::SimplicialLDLT<SparseMatrix> ldlt;
   bool pattern_analyzed = false;
   bool factorised = false;
+  MassSpringState saved;
+  Eigen::VectorXd dv, r, delta, trial_dv;
   double last_rate = 0.0;
   // Fast implicit: the matrix M + h C0 + h^2 K0 at the rest configuration, factored once per h.
   std::optional<double> prefactored_h;
@@ -77,10 +79,13 @@ Integrator& Integrator::operator=(Integrator&&) noexcept = default;
 StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state, double dt) {
   StepReport report;
   if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
-  const MassSpringState saved = state;
+  // The rollback copy and the solve vectors live in the scratch: after the
+  // first step, assignment reuses their storage, so a step does not allocate.
+  Impl& s = *impl_;
+  s.saved = state;
+  const MassSpringState& saved = s.saved;
   const int n = model.nodeCount();
   const double h = dt / def_.substeps;
-  Impl& s = *impl_;
   const double scale = loadScale(model, state.f_ext);
 
   for (int sub = 0; sub < def_.substeps; ++sub) {
@@ -105,8 +110,10 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         if (s.prefactored.info() != Eigen::Success) throw InputError("integrator", "rest matrix factorisation failed");
         s.prefactored_h = h;
       }
-      Eigen::VectorXd dv = Eigen::VectorXd::Zero(3 * n);
-      Eigen::VectorXd r(3 * n);
+      Eigen::VectorXd& dv = s.dv;
+      Eigen::VectorXd& r = s.r;
+      dv.setZero(3 * n);
+      r.resize(3 * n);
       auto residual = [&](const Eigen::VectorXd& dv_try) {
         s.v_trial = state.v + Eigen::Map<const Points3>(dv_try.data(), 3, n);
         s.x_trial = state.x + h * s.v_trial;
@@ -120,7 +127,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       int it = 0;
       double rate = s.last_rate;  // residual ratio of the last iteration
       for (; it < max_iterations && (!newton || res > def_.newton_tolerance * scale); ++it) {
-        Eigen::VectorXd delta;
+        Eigen::VectorXd& delta = s.delta;
         // Modified Newton: the tangent is re-linearised at the current iterate
         // whenever the last factorisation stops cutting the residual fourfold
         // per iteration (and on the first step). Otherwise it is reused, across
@@ -149,10 +156,12 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         }
         // Backtracking keeps Newton from overshooting on strongly nonlinear steps.
         double alpha = 1.0;
-        double trial = residual(dv + delta);
+        s.trial_dv = dv + delta;
+        double trial = residual(s.trial_dv);
         while (newton && trial > res && alpha > 1.0 / 64) {
           alpha *= 0.5;
-          trial = residual(dv + alpha * delta);
+          s.trial_dv = dv + alpha * delta;
+          trial = residual(s.trial_dv);
         }
         dv += alpha * delta;
         rate = trial / std::max(res, 1e-300);
