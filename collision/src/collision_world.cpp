@@ -578,18 +578,7 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
         throw;
       }
       if (c.signed_distance > margin) continue;
-      Contact o;
-      o.id = static_cast<int>(out.contacts.size());
-      o.tool_feature = tools[tool].tool_feature;
-      o.triangle = t;
-      o.barycentric = c.barycentric;
-      o.point_W = c.p_WT;
-      o.point_shape_W = c.p_WS;
-      o.normal_W = c.normal_W;
-      o.depth = c.depth();
-      o.region = c.region;
-      o.side = c.side;
-      out.contacts.push_back(o);
+      out.contacts.push_back(makeContact(c, static_cast<int>(out.contacts.size()), tools[tool].tool_feature, t));
       if (c.signed_distance <= 0.0) ++prof.touching;
     }
     const Clock::time_point t2 = Clock::now();

@@ -17,4 +17,19 @@ const char* toString(TriangleRegion region) {
 
 const char* toString(Side side) { return side == Side::kFront ? "front" : "back"; }
 
+Contact makeContact(const TriangleContact& c, int id, int tool_feature, int triangle) {
+  Contact o;
+  o.id = id;
+  o.tool_feature = tool_feature;
+  o.triangle = triangle;
+  o.barycentric = c.barycentric;
+  o.point_W = c.p_WT;
+  o.point_shape_W = c.p_WS;
+  o.normal_W = c.normal_W;
+  o.depth = c.depth();
+  o.region = c.region;
+  o.side = c.side;
+  return o;
+}
+
 }  // namespace sutura::collision

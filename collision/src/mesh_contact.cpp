@@ -56,18 +56,7 @@ std::vector<Contact> findContactsImpl(const Shape& shape, const Points3& p_WV,
       throw;
     }
     if (c.signed_distance > def.margin) continue;
-    Contact out;
-    out.id = static_cast<int>(contacts.size());
-    out.tool_feature = def.tool_feature;
-    out.triangle = k;
-    out.barycentric = c.barycentric;
-    out.point_W = c.p_WT;
-    out.point_shape_W = c.p_WS;
-    out.normal_W = c.normal_W;
-    out.depth = c.depth();
-    out.region = c.region;
-    out.side = c.side;
-    contacts.push_back(out);
+    contacts.push_back(makeContact(c, static_cast<int>(contacts.size()), def.tool_feature, k));
   }
   return contacts;
 }

@@ -66,4 +66,8 @@ struct Contact {
   Side side = Side::kFront;
 };
 
+// The Contact record of one kernel result: the one conversion brute force and
+// the pipeline share, so their contacts stay field-for-field identical.
+Contact makeContact(const TriangleContact& c, int id, int tool_feature, int triangle);
+
 }  // namespace sutura::collision
