@@ -2,6 +2,7 @@
 
 #include <Eigen/SparseCore>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -70,56 +71,133 @@ MassSpringState makeState(const MassSpringModel& model) {
   return s;
 }
 
-double dihedralAngle(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1) {
-  const Vec3 e = e1 - e0;
-  const Vec3 n0 = e.cross(o0 - e0);     // triangle (e0, e1, o0)
-  const Vec3 n1 = (e0 - e1).cross(o1 - e1);  // triangle (e1, e0, o1)
-  return std::atan2(n0.cross(n1).dot(e.normalized()), n0.dot(n1));
+namespace {
+
+// atan2 within 2 ulp of the correctly rounded value: fdlibm's minimax
+// polynomial for atan on |t| < 7/16, after a branch-free reduction by pi/4 or
+// pi/2 (one division). glibc's atan2 took ~20 ns here, with mispredicted
+// branches between hinge families, and was a third of a force pass.
+double fastAtan2(double y, double x) {
+  static constexpr double kAT[] = {3.33333333333329318027e-01,  -1.99999999998764832476e-01, 1.42857142725034663711e-01,
+                                   -1.11111104054623557880e-01, 9.09088713343650656196e-02,  -7.69187620504482999495e-02,
+                                   6.66107313738753120669e-02,  -5.83357013379057348645e-02, 4.97687799461593236017e-02,
+                                   -3.65315727442169155270e-02, 1.62858201153657823623e-02};
+  static constexpr double kPi = 3.14159265358979311600e+00, kPiLo = 1.2246467991473531772e-16;
+  static constexpr double kPi4 = 7.85398163397448278999e-01, kPi4Lo = 3.06161699786838301793e-17;
+  static constexpr double kPi2 = 1.57079632679489655800e+00, kPi2Lo = 6.12323399573676603587e-17;
+  const double ax = std::abs(x), ay = std::abs(y);
+  const double sum = ax + ay;
+  if (!(sum > 0.0) || !(sum < 1e300)) return std::atan2(y, x);  // zeros, infinities, NaN
+  // |y/x| below tan(pi/8): as is; up to tan(3pi/8): pi/4 + atan((|y| - |x|) / (|y| + |x|)); above: pi/2 - atan(|x/y|).
+  const bool low = ay < 0.41421356237309503 * ax, high = ay > 2.4142135623730949 * ax;
+  const double num = low ? ay : (high ? -ax : ay - ax);
+  const double den = low ? ax : (high ? ay : sum);
+  const double base_hi = low ? 0.0 : (high ? kPi2 : kPi4);
+  const double base_lo = low ? 0.0 : (high ? kPi2Lo : kPi4Lo);
+  const double t = num / den;
+  const double z = t * t, w = z * z;
+  const double s1 = z * (kAT[0] + w * (kAT[2] + w * (kAT[4] + w * (kAT[6] + w * (kAT[8] + w * kAT[10])))));
+  const double s2 = w * (kAT[1] + w * (kAT[3] + w * (kAT[5] + w * (kAT[7] + w * kAT[9]))));
+  const double a = base_hi - ((t * (s1 + s2) - base_lo) - t);  // atan(|y / x|)
+  const double angle = x > 0.0 ? a : kPi - (a - kPiLo);
+  return std::copysign(angle, y);
 }
 
-double dihedralAngleGradient(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1,
-                             std::array<Vec3, 4>& grad) {
-  const Vec3 e = e1 - e0;
+// The hinge's gradient (see dihedralAngleGradient) and the two arguments of
+// atan2 that give its signed angle, for the force pass and the system matrix.
+inline void hingeTerms(const Vec3& x0, const Vec3& x1, const Vec3& o0, const Vec3& o1, std::array<Vec3, 4>& grad,
+                       double& sine, double& cosine) {
+  const Vec3 e = x1 - x0;
   const double len = e.norm();
-  const Vec3 n0 = e.cross(o0 - e0);
-  const Vec3 n1 = (e0 - e1).cross(o1 - e1);
-  const double n0sq = n0.squaredNorm(), n1sq = n1.squaredNorm();
-  const Vec3 a0 = n0 / n0sq, a1 = n1 / n1sq;
+  const Vec3 d0 = o0 - x0, d1 = o1 - x1;
+  const Vec3 n0 = e.cross(d0);
+  const Vec3 n1 = d1.cross(e);  // (x0 - x1) x (o1 - x1)
+  const Vec3 a0 = n0 * (1.0 / n0.squaredNorm()), a1 = n1 * (1.0 / n1.squaredNorm());
   // Moving an opposite node along its face normal folds the hinge: d theta / d o = -|e| n / |n|^2.
   grad[2] = -len * a0;
   grad[3] = -len * a1;
   // The hinge nodes share the rest by lever arms along the edge (translation invariance).
-  const Vec3 ehat = e / len;
-  grad[0] = -((o0 - e1).dot(ehat) * a0 + (o1 - e1).dot(ehat) * a1);
-  grad[1] = (o0 - e0).dot(ehat) * a0 + (o1 - e0).dot(ehat) * a1;
-  return std::atan2(n0.cross(n1).dot(ehat), n0.dot(n1));
+  const double inv_len = 1.0 / len;
+  const double t0 = d0.dot(e) * inv_len, t1 = (o1 - x0).dot(e) * inv_len;
+  grad[1] = t0 * a0 + t1 * a1;
+  grad[0] = -(grad[1] + grad[2] + grad[3]);
+  // atan2(len y, len x) = atan2(y, x): the unit edge is not needed.
+  sine = n0.cross(n1).dot(e);
+  cosine = len * n0.dot(n1);
+}
+
+inline double hingeGradient(const Vec3& x0, const Vec3& x1, const Vec3& o0, const Vec3& o1, std::array<Vec3, 4>& grad) {
+  double sine, cosine;
+  hingeTerms(x0, x1, o0, o1, grad, sine, cosine);
+  return fastAtan2(sine, cosine);
+}
+
+}  // namespace
+
+double dihedralAngle(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1) {
+  const Vec3 e = e1 - e0;
+  const Vec3 n0 = e.cross(o0 - e0);
+  const Vec3 n1 = (o1 - e1).cross(e);
+  return fastAtan2(n0.cross(n1).dot(e), e.norm() * n0.dot(n1));
+}
+
+double dihedralAngleGradient(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1,
+                             std::array<Vec3, 4>& grad) {
+  return hingeGradient(e0, e1, o0, o1, grad);
 }
 
 void computeForces(const MassSpringModel& model, const Points3& x, const Points3& v, const Points3& f_ext,
                    Points3& f) {
   const int n = model.nodeCount();
   f.resize(3, n);
-  for (int i = 0; i < n; ++i) f.col(i) = f_ext.col(i) + model.mass[i] * model.gravity - model.drag[i] * v.col(i);
+  const Vec3 g = model.gravity;
+  const double* mass = model.mass.data();
+  const double* drag = model.drag.data();
+  for (int i = 0; i < n; ++i) f.col(i) = f_ext.col(i) + mass[i] * g - drag[i] * v.col(i);
   const SpringSet& s = model.springs;
-  for (int e = 0; e < s.size(); ++e) {
-    const int a = s.i[e], b = s.j[e];
+  const int* si = s.i.data();
+  const int* sj = s.j.data();
+  const double* sk = s.stiffness.data();
+  const double* sl = s.rest_length.data();
+  const double* sc = s.damping.data();
+  for (int e = 0, m = s.size(); e < m; ++e) {
+    const int a = si[e], b = sj[e];
     const Vec3 d = x.col(a) - x.col(b);
-    const double len = d.norm();
-    if (len <= 0.0) continue;  // coincident nodes: no defined direction, no force
-    const Vec3 u = d / len;
-    const double magnitude = s.stiffness[e] * (len - s.rest_length[e]) + s.damping[e] * u.dot(v.col(a) - v.col(b));
-    f.col(a) -= magnitude * u;
-    f.col(b) += magnitude * u;
+    const double len2 = d.squaredNorm();
+    if (len2 <= 0.0) continue;  // coincident nodes: no defined direction, no force
+    const double len = std::sqrt(len2);
+    const Vec3 u = d * (1.0 / len);
+    const double magnitude = sk[e] * (len - sl[e]) + sc[e] * u.dot(v.col(a) - v.col(b));
+    const Vec3 fu = magnitude * u;
+    f.col(a) -= fu;
+    f.col(b) += fu;
   }
+  // Hinges in batches: gradients first, then the batch's atan2 calls back to
+  // back. Their division chains are independent, so they overlap; one hinge
+  // at a time left the core waiting on each chain in turn.
   const BendingSet& bs = model.bending;
-  std::array<Vec3, 4> g;
-  for (int e = 0; e < bs.size(); ++e) {
-    const auto& nd = bs.nodes[e];
-    const double theta = dihedralAngleGradient(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3]), g);
-    double rate = 0.0;
-    for (int k = 0; k < 4; ++k) rate += g[k].dot(v.col(nd[k]));
-    const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
-    for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
+  const std::array<int, 4>* nodes = bs.nodes.data();
+  const double* bk = bs.stiffness.data();
+  const double* b0 = bs.rest_angle.data();
+  const double* bc = bs.damping.data();
+  constexpr int kBatch = 32;
+  std::array<Vec3, 4> grad[kBatch];
+  double sine[kBatch], cosine[kBatch];
+  for (int begin = 0, m = bs.size(); begin < m; begin += kBatch) {
+    const int count = std::min(kBatch, m - begin);
+    for (int k = 0; k < count; ++k) {
+      const std::array<int, 4>& nd = nodes[begin + k];
+      hingeTerms(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3]), grad[k], sine[k], cosine[k]);
+    }
+    for (int k = 0; k < count; ++k) sine[k] = fastAtan2(sine[k], cosine[k]);
+    for (int k = 0; k < count; ++k) {
+      const int e = begin + k;
+      const std::array<int, 4>& nd = nodes[e];
+      const std::array<Vec3, 4>& g = grad[k];
+      const double rate = g[0].dot(v.col(nd[0])) + g[1].dot(v.col(nd[1])) + g[2].dot(v.col(nd[2])) + g[3].dot(v.col(nd[3]));
+      const double magnitude = bk[e] * (sine[k] - b0[e]) + bc[e] * rate;
+      for (int j = 0; j < 4; ++j) f.col(nd[j]) -= magnitude * g[j];
+    }
   }
   const LinearSpringSet& ls = model.linear;
   for (int e = 0; e < ls.size(); ++e) {
