@@ -375,6 +375,13 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     const std::string field = e.where().substr(e.where().find('.') + 1);
     throw InputError(root.field("contact").field(field).str(), messageOf(e));
   }
+  if (scene.contact.mode == tissue::ContactMode::kImplicit && scene.tissue.model != ModelKind::kSurface)
+    throw InputError(root.field("contact").field("mode").str(),
+                     "\"implicit\" contact needs the \"surface\" tissue model; lr and hybrid take \"lagged\"");
+  if (scene.contact.mode == tissue::ContactMode::kImplicit &&
+      scene.tissue.integrator.kind == tissue::IntegratorKind::kSymplecticEuler)
+    throw InputError(root.field("contact").field("mode").str(),
+                     "\"implicit\" contact needs an implicit integrator, not symplectic_euler");
 }
 
 // ---------------------------------------------------------------------------
@@ -782,9 +789,16 @@ ToolDef readTool(const json& j, const std::string& where) {
   return tool;
 }
 
+constexpr EnumName<tissue::ContactMode> kContactModeNames[] = {
+    {"lagged", tissue::ContactMode::kLagged},
+    {"implicit", tissue::ContactMode::kImplicit},
+};
+
 void readContact(const json& j, const std::string& where, tissue::ContactResponseDef& d) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"stiffness", "damping"});
+  Reader::checkKeys(j, where, {"mode", "stiffness", "damping"});
+  optional(j, where, "mode", d.mode,
+           [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kContactModeNames); });
   optional(j, where, "stiffness", d.stiffness, numberIn("N/m"));
   optional(j, where, "damping", d.damping, numberIn("N s/m"));
 }

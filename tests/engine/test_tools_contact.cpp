@@ -79,6 +79,80 @@ TEST(ToolsContact, PressedProbeSettlesOnTheClampReaction) {
   EXPECT_LT(error, 0.01);
 }
 
+// A kinematic scalpel with its cutting edge across the vessel (tool x along
+// world x, edge on the blade's -y face), lowered from just above the top of
+// the wall at mid-span to `press` below it over `ramp` seconds.
+std::string bladeScene(double press, double ramp, const std::string& extra) {
+  const double y0 = 2.5e-3 + 3.0e-3 + 0.05e-3, y1 = y0 - 0.05e-3 - press;
+  return R"({"tissue": {"mesh": {"asset": ")" + kSource + R"(/assets/vessel.obj"}, "pins": [{"kind": "ends"}]},
+    "tools": [{"kind": "scalpel", "mode": "kinematic", "keyframes": [
+      {"time": 0.0, "position": [-12.0e-3, )" + std::to_string(y0) + R"(, 30.0e-3], "orientation": [1, 0, 0, 0]},
+      {"time": )" + std::to_string(ramp) + R"(, "position": [-12.0e-3, )" + std::to_string(y1) + R"(, 30.0e-3], "orientation": [1, 0, 0, 0]}]}])" +
+         extra + "}";
+}
+
+// Implicit contact: the penalty's stiffness is in the solve, so a contact 100x
+// stiffer than the lagged default (over the wall's ~20 N/m local stiffness,
+// where the lagged fixed point diverges) settles without chatter, on the clamp
+// reaction, with the edge sunk only force / stiffness into the wall.
+TEST(ToolsContact, ImplicitStiffContactSettlesWithoutChatter) {
+  const double stiffness = 3000.0, press = 0.5e-3;
+  World world = World::fromSceneJson(
+      bladeScene(press, 0.05, R"(, "contact": {"mode": "implicit", "stiffness": )" + std::to_string(stiffness) + "}"));
+  std::vector<double> fy;
+  for (int k = 0; k < 250; ++k) {
+    ASSERT_TRUE(world.step());
+    const ForceReadout f = world.forces();
+    const double scale = std::max(1e-12, f.contact_force_W.norm());
+    EXPECT_LE((f.tool_force_W + f.contact_force_W).norm(), 1e-14 * scale);
+    fy.push_back(f.tool_force_W.y());
+  }
+  const ForceReadout f = world.forces();
+  const double error = (f.tool_force_W - f.clamp_reaction_W).norm() / f.tool_force_W.norm();
+  // Chatter is a period-2 flip of the force increment; the wall's own ringing
+  // (first mode ~15 ms) reverses it only every several steps.
+  int reversals = 0, back_to_back = 0;
+  bool last_reversed = false;
+  for (std::size_t k = 60; k + 1 < fy.size(); ++k) {
+    // Increments under 1e-9 of the force are round-off, not motion.
+    const double floor = 1e-9 * std::abs(fy[k]);
+    const bool reversed = std::abs(fy[k + 1] - fy[k]) > floor && std::abs(fy[k] - fy[k - 1]) > floor &&
+                          (fy[k + 1] - fy[k]) * (fy[k] - fy[k - 1]) < 0;
+    reversals += reversed;
+    back_to_back += reversed && last_reversed;
+    last_reversed = reversed;
+  }
+  double spread = 0.0;
+  for (std::size_t k = fy.size() - 50; k < fy.size(); ++k) spread = std::max(spread, std::abs(fy[k] - fy.back()));
+  const double depth = f.tool_force_W.norm() / stiffness;
+  std::printf("implicit contact k %.0f N/m, edge pressed %.2g m: tool force %.6g N, clamp error %.3g%%, depth <= %.3g m, "
+              "indentation %.4g m, increment reversals after the ramp %d (back to back %d), last 50 steps within %.3g N\n",
+              stiffness, press, f.tool_force_W.y(), 100 * error, depth, world.maxDisplacement(), reversals, back_to_back,
+              spread);
+  EXPECT_GT(f.tool_force_W.y(), 1e-3);
+  EXPECT_LT(error, 0.01);
+  EXPECT_LT(depth, 0.05 * press);  // the edge barely sinks: the wall moved instead
+  EXPECT_GT(world.maxDisplacement(), 0.9 * press);
+  EXPECT_EQ(back_to_back, 0);
+  EXPECT_LT(spread, 1e-4 * f.tool_force_W.norm());
+  EXPECT_LT(world.kineticEnergy(), 1e-12);
+}
+
+TEST(ToolsContact, ImplicitContactNeedsTheSurfaceModelAndAnImplicitIntegrator) {
+  try {
+    World::fromSceneJson(probeScene(0.1e-3, 0.05, "hybrid", R"(, "contact": {"mode": "implicit"})"));
+    FAIL() << "hybrid with implicit contact accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "/contact/mode");
+  }
+  try {
+    World::fromSceneJson(probeScene(0.1e-3, 0.05, "surface", R"(, "contact": {"mode": "sideways"})"));
+    FAIL() << "unknown mode accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "/contact/mode");
+  }
+}
+
 TEST(ToolsContact, LocalizedSceneFollowsTheContact) {
   World world = World::fromSceneJson(probeScene(0.15e-3, 0.05, "lr"));
   for (int k = 0; k < 100; ++k) ASSERT_TRUE(world.step());

@@ -13,14 +13,23 @@ void validate(const ContactResponseDef& def, const std::string& where) {
     throw InputError(where + ".damping", "must be finite and >= 0, got " + std::to_string(def.damping) + " N s/m");
 }
 
-ContactResponse applyContacts(const ContactResponseDef& def, std::span<const collision::Contact> contacts,
-                              const std::vector<Triangle>& triangles, const Points3& v, Points3& f) {
-  ContactResponse out;
-  // Per feature: deepest penetration and the sum of positive depths. A map keeps
-  // the order deterministic; features are few (a handful of shapes per tool).
-  struct Group {
-    double deepest = 0.0, depth_sum = 0.0;
-  };
+const char* toString(ContactMode mode) { return mode == ContactMode::kImplicit ? "implicit" : "lagged"; }
+
+ContactMode contactModeFromString(const std::string& name, const std::string& where) {
+  if (name == "lagged") return ContactMode::kLagged;
+  if (name == "implicit") return ContactMode::kImplicit;
+  throw InputError(where, "unknown contact mode \"" + name + "\" (lagged, implicit)");
+}
+
+namespace {
+
+struct Group {
+  double deepest = 0.0, depth_sum = 0.0;
+};
+
+// Per feature: deepest penetration and the sum of positive depths. A map keeps
+// the order deterministic; features are few (a handful of shapes per tool).
+std::map<int, Group> groupByFeature(std::span<const collision::Contact> contacts) {
   std::map<int, Group> groups;
   for (const collision::Contact& c : contacts) {
     if (!(c.depth > 0.0)) continue;
@@ -28,16 +37,72 @@ ContactResponse applyContacts(const ContactResponseDef& def, std::span<const col
     g.deepest = std::max(g.deepest, c.depth);
     g.depth_sum += c.depth;
   }
+  return groups;
+}
+
+const Triangle& checkedTriangle(std::span<const collision::Contact> contacts, std::size_t k,
+                                const std::vector<Triangle>& triangles, Eigen::Index node_count) {
+  const collision::Contact& c = contacts[k];
+  if (c.triangle < 0 || c.triangle >= static_cast<int>(triangles.size()))
+    throw InputError("contacts[" + std::to_string(k) + "].triangle", "out of range: " + std::to_string(c.triangle));
+  const Triangle& t = triangles[c.triangle];
+  for (int i : t) {
+    if (i < 0 || i >= node_count) throw InputError("triangle " + std::to_string(c.triangle), "vertex " + std::to_string(i) + " out of range");
+  }
+  return t;
+}
+
+}  // namespace
+
+void contactSprings(const ContactResponseDef& def, std::span<const collision::Contact> contacts,
+                    const std::vector<Triangle>& triangles, const Points3& x0, std::vector<ContactSpring>& out) {
+  out.clear();
+  const std::map<int, Group> groups = groupByFeature(contacts);
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    const collision::Contact& c = contacts[k];
+    if (!(c.depth > 0.0)) continue;
+    const Triangle& t = checkedTriangle(contacts, k, triangles, x0.cols());
+    const Group& g = groups.at(c.tool_feature);
+    ContactSpring sp;
+    sp.nodes = t;
+    sp.weights = {c.barycentric[0], c.barycentric[1], c.barycentric[2]};
+    sp.normal_W = c.normal_W;
+    sp.stiffness = def.stiffness * c.depth / g.depth_sum;
+    const Vec3 p0 = c.barycentric[0] * x0.col(t[0]) + c.barycentric[1] * x0.col(t[1]) + c.barycentric[2] * x0.col(t[2]);
+    sp.offset = g.deepest - c.normal_W.dot(p0);
+    out.push_back(sp);
+  }
+}
+
+ContactResponse springForces(std::span<const ContactSpring> springs, std::span<const int> tool_feature,
+                             const Points3& x) {
+  if (tool_feature.size() != springs.size()) throw InputError("springForces.tool_feature", "needs one entry per spring");
+  ContactResponse out;
+  for (std::size_t k = 0; k < springs.size(); ++k) {
+    const ContactSpring& sp = springs[k];
+    const double magnitude = sp.force(x);
+    if (magnitude == 0.0) continue;
+    ContactForce cf;
+    cf.contact = static_cast<int>(k);
+    cf.tool_feature = tool_feature[k];
+    cf.force_W = -magnitude * sp.normal_W;
+    cf.point_W = sp.weights[0] * x.col(sp.nodes[0]) + sp.weights[1] * x.col(sp.nodes[1]) + sp.weights[2] * x.col(sp.nodes[2]);
+    cf.stiffness_W = sp.stiffness * (sp.normal_W * sp.normal_W.transpose());
+    out.reaction_W += cf.force_W;
+    out.forces.push_back(cf);
+  }
+  return out;
+}
+
+ContactResponse applyContacts(const ContactResponseDef& def, std::span<const collision::Contact> contacts,
+                              const std::vector<Triangle>& triangles, const Points3& v, Points3& f) {
+  ContactResponse out;
+  std::map<int, Group> groups = groupByFeature(contacts);
   const bool damped = def.damping > 0.0;
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     const collision::Contact& c = contacts[k];
     if (!(c.depth > 0.0)) continue;
-    if (c.triangle < 0 || c.triangle >= static_cast<int>(triangles.size()))
-      throw InputError("contacts[" + std::to_string(k) + "].triangle", "out of range: " + std::to_string(c.triangle));
-    const Triangle& t = triangles[c.triangle];
-    for (int i : t) {
-      if (i < 0 || i >= f.cols()) throw InputError("triangle " + std::to_string(c.triangle), "vertex " + std::to_string(i) + " out of range");
-    }
+    const Triangle& t = checkedTriangle(contacts, k, triangles, f.cols());
     const Group& g = groups[c.tool_feature];
     const double weight = c.depth / g.depth_sum;
     double magnitude = c.depth > 0 ? def.stiffness * g.deepest : 0.0;

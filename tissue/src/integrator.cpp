@@ -43,6 +43,52 @@ bool finiteAndSlow(const MassSpringState& s, double max_speed, std::string& fail
   return true;
 }
 
+void validateContacts(const MassSpringModel& model, std::span<const ContactSpring> contacts) {
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    const ContactSpring& c = contacts[k];
+    const std::string where = "contacts[" + std::to_string(k) + "]";
+    for (int j = 0; j < 3; ++j) {
+      if (c.nodes[j] < 0 || c.nodes[j] >= model.nodeCount())
+        throw InputError(where + ".nodes", "node " + std::to_string(c.nodes[j]) + " out of range");
+      if (!std::isfinite(c.weights[j])) throw InputError(where + ".weights", "non-finite");
+    }
+    if (!std::isfinite(c.stiffness) || c.stiffness < 0) throw InputError(where + ".stiffness", "must be finite and >= 0");
+    if (!c.normal_W.allFinite() || !std::isfinite(c.offset)) throw InputError(where + ".normal_W", "non-finite normal or offset");
+  }
+}
+
+// Contact springs' forces on the tissue, added to f.
+void addContactForces(std::span<const ContactSpring> contacts, const Points3& x, Points3& f) {
+  for (const ContactSpring& c : contacts) {
+    const double magnitude = c.force(x);
+    if (magnitude == 0.0) continue;
+    for (int j = 0; j < 3; ++j) f.col(c.nodes[j]) -= (magnitude * c.weights[j]) * c.normal_W;
+  }
+}
+
+// scale * k w_i w_j n n^T into block (i, j) of the active contacts. Nodes of one
+// triangle are joined by edge springs, so every block is already in the pattern;
+// pinned rows and columns stay identity.
+void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, const Points3& x,
+                         double scale, Eigen::SparseMatrix<double>& A) {
+  for (const ContactSpring& c : contacts) {
+    if (!(c.gap(x) > 0.0) || c.stiffness == 0.0) continue;
+    const Mat3 nn = (scale * c.stiffness) * (c.normal_W * c.normal_W.transpose());
+    for (int a = 0; a < 3; ++a) {
+      const int i = c.nodes[a];
+      if (model.pinned[i]) continue;
+      for (int b = 0; b < 3; ++b) {
+        const int j = c.nodes[b];
+        if (model.pinned[j]) continue;
+        const double w = c.weights[a] * c.weights[b];
+        if (w == 0.0) continue;
+        for (int r = 0; r < 3; ++r)
+          for (int q = 0; q < 3; ++q) A.coeffRef(3 * i + r, 3 * j + q) += w * nn(r, q);
+      }
+    }
+  }
+}
+
 }  // namespace
 
 struct Integrator::Impl {
@@ -76,9 +122,11 @@ Integrator::~Integrator() = default;
 Integrator::Integrator(Integrator&&) noexcept = default;
 Integrator& Integrator::operator=(Integrator&&) noexcept = default;
 
-StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state, double dt) {
+StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state, double dt,
+                            std::span<const ContactSpring> contacts) {
   StepReport report;
   if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
+  validateContacts(model, contacts);
   // The rollback copy and the solve vectors live in the scratch: after the
   // first step, assignment reuses their storage, so a step does not allocate.
   Impl& s = *impl_;
@@ -86,11 +134,14 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
   const MassSpringState& saved = s.saved;
   const int n = model.nodeCount();
   const double h = dt / def_.substeps;
-  const double scale = loadScale(model, state.f_ext);
+  double contact_load = 0.0;
+  for (const ContactSpring& c : contacts) contact_load += c.force(state.x);
+  const double scale = std::max(loadScale(model, state.f_ext), contact_load);
 
   for (int sub = 0; sub < def_.substeps; ++sub) {
     if (def_.kind == IntegratorKind::kSymplecticEuler) {
       computeForces(model, state.x, state.v, state.f_ext, s.force);
+      addContactForces(contacts, state.x, s.force);
       for (int i = 0; i < n; ++i) {
         if (model.pinned[i]) continue;
         state.v.col(i) += (h / model.mass[i]) * s.force.col(i);
@@ -103,7 +154,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       // Jacobian M + h C + h^2 K. Implicit Euler iterates to the tolerance on
       // the tangent (modified Newton, below); the fast variant keeps the
       // rest-state matrix and runs a fixed number of chord iterations.
-      const bool newton = def_.kind == IntegratorKind::kImplicitEuler;
+      const bool newton = def_.kind == IntegratorKind::kImplicitEuler || !contacts.empty();
       if (!newton && s.prefactored_h != h) {
         s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
         s.prefactored.compute(s.system.matrix());
@@ -118,6 +169,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         s.v_trial = state.v + Eigen::Map<const Points3>(dv_try.data(), 3, n);
         s.x_trial = state.x + h * s.v_trial;
         computeForces(model, s.x_trial, s.v_trial, state.f_ext, s.force);
+        addContactForces(contacts, s.x_trial, s.force);
         for (int i = 0; i < n; ++i) r.segment<3>(3 * i) = model.mass[i] * dv_try.segment<3>(3 * i) - h * s.force.col(i);
         zeroPinned(model, r);
         return r.norm() / h;  // in newtons
@@ -136,6 +188,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         const bool refactor = !s.factorised || rate > 0.25;
         if (newton && refactor) {
           s.system.assemble(model, s.x_trial, 1.0, h, h * h);
+          addContactStiffness(model, contacts, s.x_trial, h * h, s.system.mutableMatrix());
           if (!s.pattern_analyzed) {
             s.ldlt.analyzePattern(s.system.matrix());
             s.pattern_analyzed = true;

@@ -23,6 +23,7 @@
 
 #include <sutura/collision/contact.hpp>
 #include <sutura/core/types.hpp>
+#include <sutura/tissue/integrator.hpp>
 
 #include <span>
 #include <string>
@@ -30,7 +31,15 @@
 
 namespace sutura::tissue {
 
+enum class ContactMode {
+  kLagged,    // forces from the start of the step, a dead load in the solve (any model)
+  kImplicit,  // ContactSpring terms inside the implicit solve (surface model; docs/contact.md)
+};
+const char* toString(ContactMode mode);
+ContactMode contactModeFromString(const std::string& name, const std::string& where);
+
 struct ContactResponseDef {
+  ContactMode mode = ContactMode::kLagged;
   // N/m, penalty stiffness k_c on the feature's deepest penetration. The lagged
   // penalty is a fixed-point iteration whose ratio is about k_c over the wall's
   // local stiffness under the contact (~20 N/m at mid-span of the default
@@ -68,5 +77,20 @@ struct ContactResponse {
 // @throws InputError on a triangle index out of range or a vertex index out of f's range.
 ContactResponse applyContacts(const ContactResponseDef& def, std::span<const collision::Contact> contacts,
                               const std::vector<Triangle>& triangles, const Points3& v, Points3& f);
+
+// The same law as applyContacts in implicit form: contact c becomes a
+// ContactSpring of stiffness k_c w_c whose gap is d_g + n_c . (p_c(x) - p_c(x0)),
+// with x0 the positions the contacts were found at. At x0 its force is
+// applyContacts' (without damping); as the tissue moves within the step the
+// force follows, and the solve sees the stiffness k_c w_c n n^T.
+// Replaces `out`. @throws InputError as applyContacts.
+void contactSprings(const ContactResponseDef& def, std::span<const collision::Contact> contacts,
+                    const std::vector<Triangle>& triangles, const Points3& x0, std::vector<ContactSpring>& out);
+
+// The forces the springs exert at x (after the solve), for readouts and the
+// tools' reaction; `contact` indexes the springs, which contactSprings makes
+// one per pushing contact in order (ContactForce::contact is the spring's index).
+ContactResponse springForces(std::span<const ContactSpring> springs, std::span<const int> tool_feature,
+                             const Points3& x);
 
 }  // namespace sutura::tissue

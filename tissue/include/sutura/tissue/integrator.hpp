@@ -28,7 +28,10 @@ void validate(const IntegratorDef& def, const std::string& where = "integrator")
 
 #include <sutura/tissue/mass_spring.hpp>
 
+#include <algorithm>
+#include <array>
 #include <memory>
+#include <span>
 
 namespace sutura::tissue {
 
@@ -42,6 +45,25 @@ struct StepReport {
   std::string failure;       // why `stable` or `converged` is false
 };
 
+// A penalty contact in implicit form: a one-sided spring along a fixed normal on
+// a triangle point, active for one step. Gap g(x) = normal_W . (sum_j w_j x_j) +
+// offset (m; > 0 penetrating); the tissue receives -stiffness max(g, 0) normal_W,
+// spread over the nodes with the weights w. The solve sees its stiffness, so a
+// stiff contact stays stable at the frame step (a lagged one chatters once
+// stiffness exceeds the wall's local stiffness: docs/contact.md).
+struct ContactSpring {
+  std::array<int, 3> nodes{-1, -1, -1};
+  std::array<double, 3> weights{0.0, 0.0, 0.0};
+  Vec3 normal_W = Vec3::UnitZ();  // unit; the direction the tissue is pushed is -normal_W
+  double offset = 0.0;            // m
+  double stiffness = 0.0;         // N/m
+  double gap(const Points3& x) const {
+    return normal_W.dot(weights[0] * x.col(nodes[0]) + weights[1] * x.col(nodes[1]) + weights[2] * x.col(nodes[2])) +
+           offset;
+  }
+  double force(const Points3& x) const { return stiffness * std::max(0.0, gap(x)); }  // N, magnitude
+};
+
 // Advances a mass-spring state by dt in `substeps` equal substeps. Holds the
 // scratch and factorisations that persist between steps (the fast implicit
 // prefactored matrix), never the state itself.
@@ -52,7 +74,11 @@ class Integrator {
   Integrator(Integrator&&) noexcept;
   Integrator& operator=(Integrator&&) noexcept;
 
-  StepReport step(const MassSpringModel& model, MassSpringState& state, double dt);
+  // `contacts` join the backward-Euler residual and its tangent (fast implicit
+  // takes the Newton path on steps with contacts: its rest matrix has none).
+  // @throws InputError on a contact node out of range or a bad stiffness/weight.
+  StepReport step(const MassSpringModel& model, MassSpringState& state, double dt,
+                  std::span<const ContactSpring> contacts = {});
   const IntegratorDef& def() const { return def_; }
 
  private:

@@ -8,6 +8,8 @@
 
 #include <Eigen/SparseCore>
 
+#include <array>
+#include <cstdint>
 #include <vector>
 
 namespace sutura::tissue::detail {
@@ -28,19 +30,27 @@ class SystemMatrix {
   double maxDiagonal() const;
 
   const Eigen::SparseMatrix<double>& matrix() const { return A_; }
+  // For terms assembled outside the model (the integrator's contact springs);
+  // callers write only entries already in the pattern.
+  Eigen::SparseMatrix<double>& mutableMatrix() { return A_; }
 
  private:
-  // Offsets into A_.valuePtr() of the top row of block (a, b), one per block column.
-  using BlockSlot = std::array<int, 3>;
+  // A 3x3 block (a, b) lives at values[slot + c * stride_[b] + r] for column c,
+  // row r: the three scalar columns of node b have the same length (3 per
+  // neighbour), so one offset per block is enough.
+  using BlockSlot = int;
   BlockSlot slot(int a, int b) const;
   void assembleLinear(const MassSpringModel& model, double damping_scale, double stiffness_scale);
-  void add(const BlockSlot& s, const Mat3& block);
+  void add(BlockSlot s, int b, const Mat3& block);
+  void addScaledIdentity(BlockSlot s, int b, double value);
 
   Eigen::SparseMatrix<double> A_;
-  std::vector<BlockSlot> diagonal_;             // per node
+  std::vector<int> stride_;                       // per node: length of each of its scalar columns
+  std::vector<int> neighbour_begin_, neighbours_;  // per node, the sorted block rows of its block column
+  std::vector<BlockSlot> diagonal_;               // per node
   std::vector<std::array<BlockSlot, 4>> spring_;   // ii, jj, ij, ji
   std::vector<std::array<BlockSlot, 16>> bending_;  // (p, q) at 4 p + q
-  std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q
+  std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q, -1 for an unused node
   std::vector<std::uint8_t> pinned_;
 };
 

@@ -1,0 +1,343 @@
+// Private to the engine: the World's state and its stages, shared by world.cpp
+// and the stage files (cutting_stage.cpp, suture_stage.cpp). Not installed.
+#pragma once
+
+#include <sutura/engine/world.hpp>
+
+#include <sutura/collision/collision_world.hpp>
+#include <sutura/tissue/contact_response.hpp>
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tools/tool_world.hpp>
+#include <sutura/tissue/localized_body.hpp>
+#include <sutura/tissue/surface_model.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <optional>
+#include <random>
+#include <string>
+
+namespace sutura {
+
+namespace world_detail {
+
+using Clock = std::chrono::steady_clock;
+
+inline double microsecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::micro>(Clock::now() - start).count();
+}
+
+inline std::string pointer(const std::string& base, std::size_t index) { return base + "/" + std::to_string(index); }
+
+inline std::vector<std::uint8_t> resolvePins(const TissueDef& tissue, const tissue::TriangleMesh& mesh) {
+  const int n = mesh.vertexCount();
+  std::vector<std::uint8_t> pinned(n, 0);
+  const double z_lo = mesh.vertices.row(2).minCoeff(), z_hi = mesh.vertices.row(2).maxCoeff();
+  // Vertices generated on an end plane can sit a few ulps off it.
+  const double slack = 1e-9 * std::max(1.0, z_hi - z_lo);
+  for (std::size_t k = 0; k < tissue.pins.size(); ++k) {
+    const PinDef& pin = tissue.pins[k];
+    const std::string where = pointer("/tissue/pins", k);
+    switch (pin.kind) {
+      case PinDef::Kind::kEnds:
+        for (int i = 0; i < n; ++i) {
+          const double z = mesh.vertices(2, i);
+          if (z <= z_lo + pin.end_extent + slack || z >= z_hi - pin.end_extent - slack) pinned[i] = 1;
+        }
+        break;
+      case PinDef::Kind::kVertices:
+        for (std::size_t j = 0; j < pin.vertices.size(); ++j) {
+          const int v = pin.vertices[j];
+          if (v < 0 || v >= n) {
+            throw InputError(pointer(where + "/vertices", j),
+                             "vertex " + std::to_string(v) + " out of range: the mesh has " + std::to_string(n) + " vertices");
+          }
+          pinned[v] = 1;
+        }
+        break;
+      case PinDef::Kind::kBox:
+        for (int i = 0; i < n; ++i) {
+          const Vec3 p = mesh.vertices.col(i);
+          if ((p.array() >= pin.box_min.array()).all() && (p.array() <= pin.box_max.array()).all()) pinned[i] = 1;
+        }
+        break;
+    }
+  }
+  return pinned;
+}
+
+// A scripted load resolved against the mesh: the vertices it acts on and the
+// force on each at full magnitude.
+struct ResolvedLoad {
+  LoadDef def;
+  std::vector<int> vertices;
+  std::vector<Vec3> force_at_full;  // N per vertex
+};
+
+inline std::vector<ResolvedLoad> resolveLoads(const SceneDef& scene, const tissue::TriangleMesh& mesh,
+                                       const std::vector<std::uint8_t>& pinned) {
+  const int n = mesh.vertexCount();
+  const Points3 normals = tissue::vertexNormals(mesh.vertices, mesh.triangles);
+  int free_count = 0;
+  for (std::uint8_t p : pinned) free_count += !p;
+  std::vector<ResolvedLoad> loads;
+  for (std::size_t k = 0; k < scene.loads.size(); ++k) {
+    const LoadDef& def = scene.loads[k];
+    const std::string where = pointer("/loads", k);
+    ResolvedLoad load{def, {}, {}};
+    if (def.target == LoadDef::Target::kVertexNormal) {
+      if (def.vertex < 0 || def.vertex >= n) {
+        throw InputError(where + "/vertex",
+                         "vertex " + std::to_string(def.vertex) + " out of range: the mesh has " + std::to_string(n) + " vertices");
+      }
+      if (pinned[def.vertex]) throw InputError(where + "/vertex", "vertex " + std::to_string(def.vertex) + " is pinned");
+      load.vertices = {def.vertex};
+      // The inward normal at rest, held fixed: a dead load, so its work has a potential.
+      load.force_at_full = {-def.force * normals.col(def.vertex)};
+    } else {
+      if (def.count > free_count) {
+        throw InputError(where + "/count", "asks for " + std::to_string(def.count) + " vertices but only " +
+                                               std::to_string(free_count) + " are free");
+      }
+      load.vertices = tissue::drawFreeVertices(def.count, def.seed, pinned);
+      const Vec3 per_vertex = (def.force / def.count) * def.direction.normalized();
+      load.force_at_full.assign(load.vertices.size(), per_vertex);
+    }
+    loads.push_back(std::move(load));
+  }
+  return loads;
+}
+
+inline double loadFactor(const LoadDef& def, double t) {
+  if (t < def.start || t >= def.end) return 0.0;
+  if (def.profile == LoadDef::Profile::kRamp && def.ramp_time > 0) return std::min(1.0, (t - def.start) / def.ramp_time);
+  return 1.0;
+}
+
+}  // namespace world_detail
+
+using namespace world_detail;
+
+struct World::Impl {
+  SceneDef scene;
+  tissue::TriangleMesh mesh;
+  tissue::MassSpringModel model;
+  tissue::MassSpringState state;
+  tissue::Integrator integrator;
+  std::vector<ResolvedLoad> loads;
+  std::vector<std::pair<int, Vec3>> user_loads;
+  std::vector<Event> events;
+  Profile profile;
+  bool halted = false;
+  std::int64_t steps = 0;
+  std::uint64_t topology_version = 1;
+
+  static tissue::TriangleMesh loadMesh(const SceneDef& scene) {
+    if (scene.tissue.mesh_asset.empty()) return tissue::makeVessel(scene.tissue.vessel);
+    tissue::TriangleMesh mesh = tissue::loadObj(scene.tissue.mesh_asset);
+    tissue::validateMesh(mesh, scene.tissue.mesh_asset);
+    return mesh;
+  }
+
+  static tissue::MassSpringModel buildModel(const SceneDef& scene, const tissue::TriangleMesh& mesh) {
+    return tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity);
+  }
+
+  // LR and hybrid scenes simulate through a LocalizedBody; the surface model
+  // above stays the constant description of the wall.
+  std::optional<tissue::LocalizedBody> localized;
+  tissue::CenterlineCalibration calibration;
+
+  void buildLocalized() {
+    if (scene.tissue.model == ModelKind::kSurface) return;
+    const bool hybrid = scene.tissue.model == ModelKind::kHybrid;
+    tissue::CenterlineDef centerline = scene.tissue.centerline;
+    if (hybrid && (centerline.stretch_stiffness == 0 || centerline.bending_stiffness == 0 || centerline.radial_stiffness == 0)) {
+      try {
+        calibration = tissue::calibrateCenterline(mesh, model, scene.tissue.localization, centerline.node_count);
+      } catch (const InputError& e) {
+        throw InputError("/tissue/centerline", std::string("cannot calibrate (") + e.what() +
+                                                   "); clamp both ends or give stretch_, bending_ and radial_stiffness");
+      }
+      if (centerline.stretch_stiffness == 0) centerline.stretch_stiffness = calibration.fitted.stretch_stiffness;
+      if (centerline.bending_stiffness == 0) centerline.bending_stiffness = calibration.fitted.bending_stiffness;
+      if (centerline.radial_stiffness == 0) centerline.radial_stiffness = calibration.fitted.radial_stiffness;
+      centerline.node_count = calibration.fitted.node_count;
+    }
+    localized.emplace(mesh, model, hybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR, centerline,
+                      scene.tissue.localization, scene.tissue.integrator);
+  }
+
+  // Tools and contact: built only when the scene declares tools.
+  struct ToolSlot {
+    tools::ToolId id;
+    std::vector<collision::Shape> shapes_W;  // posed at the end of the last tools step
+    std::vector<tissue::ContactForce> loads;  // this step's contacts on it (forces on the tissue)
+  };
+  std::optional<tools::ToolWorld> tool_world;
+  std::optional<collision::CollisionWorld> collision_world;
+  std::vector<ToolSlot> tool_slots;
+  std::vector<int> feature_tool;  // Contact::tool_feature -> index into tool_slots
+  collision::CollisionOutput collision_out;
+  std::vector<collision::ToolShape> sweeps;
+  Points3 f_contact;  // N, this step's contact forces on the tissue
+  ForceReadout tool_readout;
+
+  static std::vector<collision::Shape> shapesOf(const tools::ToolWorld& world, tools::ToolId id) {
+    const tools::ToolShapes s = world.shapes(id);
+    std::vector<collision::Shape> out;
+    for (const collision::Box& b : s.boxes) out.emplace_back(b);
+    for (const collision::Capsule& c : s.capsules) out.emplace_back(c);
+    return out;
+  }
+
+  void buildTools() {
+    if (scene.tools.empty()) return;
+    tools::ToolWorldDef def;
+    def.time_step = scene.time_step;
+    def.gravity = scene.gravity;
+    tool_world.emplace(def);
+    for (std::size_t i = 0; i < scene.tools.size(); ++i) {
+      const ToolDef& t = scene.tools[i];
+      const std::string where = pointer("/tools", i);
+      tools::Trajectory trajectory = [&] {
+        try {
+          return tools::Trajectory(t.keyframes);
+        } catch (const InputError& e) {
+          throw InputError(where + "/keyframes", e.what());
+        }
+      }();
+      const tools::ToolMotionDef motion{t.mode, trajectory.keys().front().X_WT};
+      const tools::ToolId id = t.kind == tools::ToolKind::kScalpel ? tool_world->addScalpel(t.scalpel, motion)
+                                                                   : tool_world->addNeedle(t.needle, motion);
+      tool_world->setTrajectory(id, std::move(trajectory));
+      tool_slots.push_back({id, shapesOf(*tool_world, id), {}});
+      feature_tool.push_back(static_cast<int>(i));  // one contact feature per tool: its shapes share the penalty
+    }
+    collision_world.emplace(model.rest_positions, mesh.triangles, collision::CollisionWorldDef{});
+    f_contact = Points3::Zero(3, model.nodeCount());
+  }
+
+  // Stage "tools": the tools step with the last step's tissue reaction as loads.
+  void stepTools() {
+    for (ToolSlot& slot : tool_slots) {
+      for (const tissue::ContactForce& c : slot.loads)
+        tool_world->addLoad(slot.id, {-c.force_W, c.point_W, Vec3::Zero(), c.stiffness_W});
+    }
+    tool_world->step();
+  }
+
+  // Stage "collision": tool shapes swept over the step against the tissue now.
+  void collide() {
+    sweeps.clear();
+    for (std::size_t i = 0; i < tool_slots.size(); ++i) {
+      ToolSlot& slot = tool_slots[i];
+      std::vector<collision::Shape> end = shapesOf(*tool_world, slot.id);
+      for (std::size_t k = 0; k < end.size(); ++k)
+        sweeps.push_back(collision::linearSweep(static_cast<int>(i), slot.shapes_W[k], end[k]));
+      slot.shapes_W = std::move(end);
+    }
+    collision_world->step(state.x, sweeps, collision_out);
+  }
+
+  // Stage "contact": penalty forces on the tissue. Lagged: added to f_ext from
+  // the positions at the start of the step. Implicit: contact springs the solve
+  // includes, whose forces are read back after it (readContactForces). Either
+  // way their reactions are the tools' loads for the next step.
+  std::vector<tissue::ContactSpring> contact_springs;
+  std::vector<int> spring_feature;  // Contact::tool_feature per contact spring
+  bool implicitContact() const { return scene.contact.mode == tissue::ContactMode::kImplicit; }
+
+  void respond() {
+    f_contact.setZero();
+    ForceReadout& out = tool_readout;
+    out.external_load_W.setZero();  // scripted + user loads alone, before the contacts join them
+    for (Eigen::Index i = 0; i < state.f_ext.cols(); ++i) out.external_load_W += state.f_ext.col(i);
+    if (implicitContact()) {
+      tissue::contactSprings(scene.contact, collision_out.contacts, mesh.triangles, state.x, contact_springs);
+      spring_feature.clear();
+      for (const collision::Contact& c : collision_out.contacts)
+        if (c.depth > 0.0) spring_feature.push_back(c.tool_feature);
+      return;
+    }
+    const tissue::ContactResponse r =
+        tissue::applyContacts(scene.contact, collision_out.contacts, mesh.triangles, state.v, f_contact);
+    recordToolLoads(r);
+    state.f_ext += f_contact;
+    if (localized) localized->externalForces() = state.f_ext;
+  }
+
+  // After an implicit solve: the springs' forces at the end of the step.
+  void readContactForces() {
+    if (!tool_world || !implicitContact()) return;
+    const tissue::ContactResponse r = tissue::springForces(contact_springs, spring_feature, state.x);
+    f_contact.setZero();
+    for (std::size_t k = 0; k < r.forces.size(); ++k) {
+      const tissue::ContactSpring& sp = contact_springs[r.forces[k].contact];
+      for (int j = 0; j < 3; ++j) f_contact.col(sp.nodes[j]) += sp.weights[j] * r.forces[k].force_W;
+    }
+    recordToolLoads(r);
+  }
+
+  void recordToolLoads(const tissue::ContactResponse& r) {
+    for (ToolSlot& slot : tool_slots) slot.loads.clear();
+    ForceReadout& out = tool_readout;
+    out.contact_force_W = r.reaction_W;
+    out.tool_force_W.setZero();
+    out.tool_torque_W.setZero();
+    out.tool_device_force_W.setZero();
+    out.contacts = static_cast<int>(r.forces.size());
+    for (const tissue::ContactForce& c : r.forces) {
+      ToolSlot& slot = tool_slots[feature_tool[c.tool_feature]];
+      slot.loads.push_back(c);
+      out.tool_force_W -= c.force_W;
+      out.tool_torque_W += (c.point_W - tool_world->pose(slot.id).p_WT).cross(-c.force_W);
+    }
+    for (const ToolSlot& slot : tool_slots) out.tool_device_force_W += tool_world->wrenches(slot.id).device_W.force_W;
+  }
+
+  explicit Impl(const SceneDef& def)
+      : scene((validate(def), def)),
+        mesh(loadMesh(scene)),
+        model(buildModel(scene, mesh)),
+        state(tissue::makeState(model)),
+        integrator(model, scene.tissue.integrator),
+        loads(resolveLoads(scene, mesh, model.pinned)) {
+    buildLocalized();
+    buildTools();
+  }
+
+  void applyLoads(double t) {
+    state.f_ext.setZero();
+    for (const ResolvedLoad& load : loads) {
+      const double factor = loadFactor(load.def, t);
+      if (factor == 0.0) continue;
+      for (std::size_t k = 0; k < load.vertices.size(); ++k) state.f_ext.col(load.vertices[k]) += factor * load.force_at_full[k];
+    }
+    for (const auto& [vertex, force] : user_loads) state.f_ext.col(vertex) += force;
+    if (localized) localized->externalForces() = state.f_ext;
+  }
+
+  tissue::StepReport solve(double dt) {
+    if (!localized) return integrator.step(model, state, dt, contact_springs);
+    const tissue::StepReport r = localized->step(dt);
+    if (r.stable) {
+      state.x = localized->positions();
+      state.v = localized->velocities();
+      state.time += dt;
+      const tissue::RegionReport& region = localized->regionReport();
+      if (region.rebuilt_this_step) {
+        Event e;
+        e.time = state.time;
+        e.kind = EventKind::kRegionRebuilt;
+        e.where = region.vertices;
+        e.detail = std::to_string(region.vertices) + " vertices in " + std::to_string(region.components) +
+                   " region(s), rebuilt in " + std::to_string(region.rebuild_us) + " us";
+        events.push_back(std::move(e));
+      }
+    }
+    return r;
+  }
+};
+
+}  // namespace sutura
