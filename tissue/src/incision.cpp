@@ -197,6 +197,7 @@ class Editor {
   IncisionState& inc_;
 
   std::vector<Crossing> crossings_;
+  std::vector<std::uint8_t> outcode_;
   std::vector<std::uint64_t> crossing_keys_;
   std::vector<int> sheet_triangles_;  // mesh triangles with a crossed edge
   std::vector<int> touched_springs_, touched_hinges_, touched_triangles_;
@@ -274,11 +275,22 @@ void Editor::findCrossings(const CutSheet& sheet) {
   const Points3& x = state_.x;
   sheet_triangles_.clear();
   std::vector<std::uint64_t> keys;
+  // Outcodes (Cohen-Sutherland): a triangle misses the sheet's box exactly when
+  // all three vertices are beyond the same face of it; one pass over vertices
+  // and a byte AND per triangle instead of a box per triangle.
+  std::vector<std::uint8_t>& code = outcode_;
+  code.resize(x.cols());
+  for (Eigen::Index v = 0; v < x.cols(); ++v) {
+    std::uint8_t c = 0;
+    for (int d = 0; d < 3; ++d) {
+      c |= static_cast<std::uint8_t>((x(d, v) < lo[d]) << (2 * d));
+      c |= static_cast<std::uint8_t>((x(d, v) > hi[d]) << (2 * d + 1));
+    }
+    code[v] = c;
+  }
   for (int t = 0; t < mesh_.triangleCount(); ++t) {
     const Triangle& tri = mesh_.triangles[t];
-    const Vec3 p0 = x.col(tri[0]), p1 = x.col(tri[1]), p2 = x.col(tri[2]);
-    const Vec3 tlo = p0.cwiseMin(p1).cwiseMin(p2), thi = p0.cwiseMax(p1).cwiseMax(p2);
-    if ((tlo.array() > hi.array()).any() || (thi.array() < lo.array()).any()) continue;
+    if (code[tri[0]] & code[tri[1]] & code[tri[2]]) continue;
     sheet_triangles_.push_back(t);
     for (int c = 0; c < 3; ++c) keys.push_back(edgeKey(tri[c], tri[(c + 1) % 3]));
   }
@@ -1016,6 +1028,16 @@ IncisionResult Editor::run(const CutSheet& sheet) {
   std::sort(all_cut.begin(), all_cut.end());
   all_cut.erase(std::unique(all_cut.begin(), all_cut.end()), all_cut.end());
 
+  // A cut can only separate the surface where it closes a loop: a closed path,
+  // or a path touching the old cut or boundary at two vertices. A slit grown
+  // from one tip cannot, so components are left alone then (O(vertices) saved).
+  bool may_separate = false;
+  for (const Path& p : paths) {
+    int attached = 0;
+    for (int v : p.vertices) attached += inc_.on_cut[v] || boundaryVertex(v);
+    may_separate = may_separate || p.closed || attached >= 2;
+  }
+
   // Path ends that were interior before the split can become crack tips.
   std::vector<int> candidate_tips;
   for (const Path& p : paths) {
@@ -1059,8 +1081,12 @@ IncisionResult Editor::run(const CutSheet& sheet) {
 
   result_.changed = !result_.snapped.empty() || !result_.flips.empty() || !result_.duplicates.empty();
   if (result_.changed) ++inc_.topology_version;
-  if (!result_.duplicates.empty() || inc_.component.size() != static_cast<std::size_t>(mesh_.vertexCount())) {
+  if (may_separate && !result_.duplicates.empty()) {
     inc_.component_count = connectedComponents(mesh_.vertexCount(), mesh_.triangles, inc_.component);
+  } else {
+    // Copies belong to their original's component.
+    inc_.component.resize(mesh_.vertexCount());
+    for (const auto& [copy, original] : result_.duplicates) inc_.component[copy] = inc_.component[original];
   }
   result_.topology_version = inc_.topology_version;
   result_.component_count = inc_.component_count;
@@ -1146,6 +1172,8 @@ IncisionState makeIncisionState(const TriangleMesh& mesh, const MassSpringModel&
                                             std::to_string(n) + " vertices");
   }
   IncisionState inc;
+  // Room for the duplicates of a long cut, so growing does not move every fan.
+  inc.vertex_triangles.reserve(n + n / 4);
   inc.vertex_triangles.resize(n);
   for (int t = 0; t < mesh.triangleCount(); ++t) {
     const Triangle& tri = mesh.triangles[t];
@@ -1192,9 +1220,11 @@ IncisionResult applyIncision(const CutSheet& sheet, const SpringConstants& const
   validate(constants);
   validate(def);
   checkSizes(mesh, model, state, incision);
-  for (int i = 0; i < state.x.cols(); ++i) {
-    if (!state.x.col(i).allFinite()) throw InputError("MassSpringState::x", "column " + std::to_string(i) + " is not finite");
-    if (!state.v.col(i).allFinite()) throw InputError("MassSpringState::v", "column " + std::to_string(i) + " is not finite");
+  for (const auto& [field, m] : {std::pair{"MassSpringState::x", &state.x}, std::pair{"MassSpringState::v", &state.v}}) {
+    if (m->allFinite()) continue;
+    for (Eigen::Index i = 0; i < m->cols(); ++i) {
+      if (!m->col(i).allFinite()) throw InputError(field, "column " + std::to_string(i) + " is not finite");
+    }
   }
   Editor editor(constants, def, mesh, model, state, incision);
   return editor.run(sheet);
