@@ -15,50 +15,49 @@ double MassSpringModel::totalMass() const {
 }
 
 void validate(const MassSpringModel& model) {
+  // Element names are built only on failure: every region rebuild validates
+  // its sub-model, and a string per element was most of the check's cost.
+  auto name = [](const char* kind, int index) { return std::string(kind) + " " + std::to_string(index); };
   const int n = model.nodeCount();
   if (static_cast<int>(model.drag.size()) != n || static_cast<int>(model.pinned.size()) != n ||
       model.rest_positions.cols() != n) {
     throw InputError("MassSpringModel", "mass, drag, pinned and rest_positions must have one entry per node");
   }
   for (int i = 0; i < n; ++i) {
-    const std::string where = "node " + std::to_string(i);
-    if (!std::isfinite(model.mass[i]) || model.mass[i] < 0) throw InputError(where, "mass must be finite and >= 0");
-    if (model.mass[i] == 0 && !model.pinned[i] && !model.allow_massless) throw InputError(where, "a free node needs a positive mass");
-    if (!std::isfinite(model.drag[i]) || model.drag[i] < 0) throw InputError(where, "drag must be finite and >= 0");
-    if (!model.rest_positions.col(i).allFinite()) throw InputError(where, "non-finite rest position");
+    if (!std::isfinite(model.mass[i]) || model.mass[i] < 0) throw InputError(name("node", i), "mass must be finite and >= 0");
+    if (model.mass[i] == 0 && !model.pinned[i] && !model.allow_massless) throw InputError(name("node", i), "a free node needs a positive mass");
+    if (!std::isfinite(model.drag[i]) || model.drag[i] < 0) throw InputError(name("node", i), "drag must be finite and >= 0");
+    if (!model.rest_positions.col(i).allFinite()) throw InputError(name("node", i), "non-finite rest position");
   }
   const SpringSet& s = model.springs;
   for (int e = 0; e < s.size(); ++e) {
-    const std::string where = "spring " + std::to_string(e);
     if (s.i[e] < 0 || s.i[e] >= n || s.j[e] < 0 || s.j[e] >= n || s.i[e] == s.j[e]) {
-      throw InputError(where, "node indices out of range or equal");
+      throw InputError(name("spring", e), "node indices out of range or equal");
     }
-    if (!std::isfinite(s.stiffness[e]) || s.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
-    if (!std::isfinite(s.rest_length[e]) || s.rest_length[e] < 0) throw InputError(where, "rest length must be finite and >= 0");
-    if (!std::isfinite(s.damping[e]) || s.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
+    if (!std::isfinite(s.stiffness[e]) || s.stiffness[e] < 0) throw InputError(name("spring", e), "stiffness must be finite and >= 0");
+    if (!std::isfinite(s.rest_length[e]) || s.rest_length[e] < 0) throw InputError(name("spring", e), "rest length must be finite and >= 0");
+    if (!std::isfinite(s.damping[e]) || s.damping[e] < 0) throw InputError(name("spring", e), "damping must be finite and >= 0");
   }
   const BendingSet& b = model.bending;
   for (int e = 0; e < b.size(); ++e) {
-    const std::string where = "bending spring " + std::to_string(e);
     for (int k : b.nodes[e]) {
-      if (k < 0 || k >= n) throw InputError(where, "node index out of range");
+      if (k < 0 || k >= n) throw InputError(name("bending spring", e), "node index out of range");
     }
-    if (!std::isfinite(b.stiffness[e]) || b.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
-    if (!std::isfinite(b.damping[e]) || b.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
-    if (!std::isfinite(b.rest_angle[e])) throw InputError(where, "non-finite rest angle");
+    if (!std::isfinite(b.stiffness[e]) || b.stiffness[e] < 0) throw InputError(name("bending spring", e), "stiffness must be finite and >= 0");
+    if (!std::isfinite(b.damping[e]) || b.damping[e] < 0) throw InputError(name("bending spring", e), "damping must be finite and >= 0");
+    if (!std::isfinite(b.rest_angle[e])) throw InputError(name("bending spring", e), "non-finite rest angle");
   }
   const LinearSpringSet& ls = model.linear;
   for (int e = 0; e < ls.size(); ++e) {
-    const std::string where = "linear spring " + std::to_string(e);
     for (int k = 0; k < 3; ++k) {
       const int node = ls.nodes[e][k];
       if (node < -1 || node >= n || (node == -1 && ls.coefficients[e][k] != 0.0)) {
-        throw InputError(where, "node index out of range");
+        throw InputError(name("linear spring", e), "node index out of range");
       }
     }
-    if (!std::isfinite(ls.stiffness[e]) || ls.stiffness[e] < 0) throw InputError(where, "stiffness must be finite and >= 0");
-    if (!std::isfinite(ls.damping[e]) || ls.damping[e] < 0) throw InputError(where, "damping must be finite and >= 0");
-    if (!ls.offset[e].allFinite()) throw InputError(where, "non-finite offset");
+    if (!std::isfinite(ls.stiffness[e]) || ls.stiffness[e] < 0) throw InputError(name("linear spring", e), "stiffness must be finite and >= 0");
+    if (!std::isfinite(ls.damping[e]) || ls.damping[e] < 0) throw InputError(name("linear spring", e), "damping must be finite and >= 0");
+    if (!ls.offset[e].allFinite()) throw InputError(name("linear spring", e), "non-finite offset");
   }
   if (!model.gravity.allFinite()) throw InputError("gravity", "non-finite");
 }
