@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -149,6 +150,78 @@ TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
   }
   std::printf("sliding load: %d rebuilds; max |dE| per frame %.3e J ordinary, %.3e J at rebuilds\n", rebuilds, ordinary, at_rebuild);
   EXPECT_LE(at_rebuild, 3.0 * ordinary + 1e-12);
+}
+
+// Held vertices (incision lips, punctures) are simulated whatever the loads do,
+// and stay so through the release that follows a load's removal.
+TEST(LocalizedBody, HeldVerticesAreAlwaysSimulatedAndNeverReleased) {
+  const Vessel& v = vessel();
+  LocalizedBody lr(v.mesh, v.surface, LocalizedKind::kLR, {}, LocalizationDef{}, IntegratorDef{});
+  const int held_a = 5 * v.def.around, held_b = 5 * v.def.around + 1;  // ring 5, far from the load on ring 28
+  const int clamped = 0;                                              // ring 0: pinned, ignored
+  lr.holdVertices({held_b, held_a, clamped, held_a});
+  EXPECT_EQ(lr.heldVertices(), (std::vector<int>{held_a, held_b}));
+  EXPECT_THROW(lr.holdVertices({-1}), InputError);
+  EXPECT_THROW(lr.holdVertices({v.mesh.vertexCount()}), InputError);
+  EXPECT_EQ(lr.heldVertices(), (std::vector<int>{held_a, held_b}));  // a rejected call changes nothing
+
+  auto simulated = [&](int vertex) {
+    const std::vector<int>& r = lr.regionVertices();
+    return std::find(r.begin(), r.end(), vertex) != r.end();
+  };
+  // Unloaded: the held vertices alone make a region.
+  ASSERT_TRUE(lr.step(1e-3).stable);
+  EXPECT_TRUE(simulated(held_a) && simulated(held_b));
+  EXPECT_FALSE(simulated(clamped));
+  EXPECT_EQ(lr.regionVertices().size(), 2u);
+
+  // Loaded far away: two disjoint regions, the held pair in one of them.
+  lr.externalForces().col(570) = Vec3(-0.02, 0, 0);
+  std::size_t loaded_size = 0;
+  for (int f = 0; f < 30; ++f) {
+    ASSERT_TRUE(lr.step(1e-3).stable);
+    ASSERT_TRUE(simulated(held_a) && simulated(held_b)) << "frame " << f;
+    loaded_size = std::max(loaded_size, lr.regionVertices().size());
+  }
+  EXPECT_TRUE(simulated(570));
+  EXPECT_EQ(lr.regionReport().components, 2);
+
+  // Unloaded again: everything else settles and is released; the held pair stays.
+  lr.externalForces().setZero();
+  for (int f = 0; f < 600 && lr.regionVertices().size() > 2; ++f) {
+    ASSERT_TRUE(lr.step(1e-3).stable);
+    ASSERT_TRUE(simulated(held_a) && simulated(held_b)) << "frame " << f << " after unloading";
+  }
+  std::printf("held: region %zu vertices loaded, %zu after release\n", loaded_size, lr.regionVertices().size());
+  EXPECT_GT(loaded_size, 2u);
+  EXPECT_EQ(lr.regionVertices().size(), 2u);
+
+  // Once the hold ends, the settled pair goes too.
+  lr.clearHeld();
+  EXPECT_TRUE(lr.heldVertices().empty());
+  for (int f = 0; f < 10; ++f) ASSERT_TRUE(lr.step(1e-3).stable);
+  EXPECT_TRUE(lr.regionVertices().empty());
+}
+
+// The hybrid keeps a held vertex in its coupled system too, and a setRegion
+// (which otherwise forces the region exactly) cannot drop it.
+TEST(LocalizedBody, HybridKeepsHeldVerticesThroughSetRegion) {
+  const Vessel& v = vessel();
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, LocalizationDef{}, IntegratorDef{});
+  const int held = 10 * v.def.around + 3;
+  hybrid.holdVertices({held});
+  hybrid.setRegion({570, 571});
+  const std::vector<int>& r = hybrid.regionVertices();
+  EXPECT_EQ(r, (std::vector<int>{held, 570, 571}));
+  hybrid.externalForces().col(570) = Vec3(-0.02, 0, 0);
+  for (int f = 0; f < 10; ++f) ASSERT_TRUE(hybrid.step(1e-3).stable);
+  EXPECT_NE(std::find(hybrid.regionVertices().begin(), hybrid.regionVertices().end(), held), hybrid.regionVertices().end());
+  // Simulated, the held vertex follows the wall (it is not rebuilt from the
+  // centerline): it has moved, yet stays within the load's deflection.
+  const double moved = (hybrid.positions().col(held) - v.surface.rest_positions.col(held)).norm();
+  const double peak = (hybrid.positions().col(570) - v.surface.rest_positions.col(570)).norm();
+  EXPECT_GT(moved, 0.0);
+  EXPECT_LT(moved, peak);
 }
 
 }  // namespace

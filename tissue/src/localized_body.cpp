@@ -82,6 +82,14 @@ struct LocalizedBody::Impl {
   bool forced = false;
   double radius = 0.0;
   std::vector<int> loaded;  // vertices with a load at the last rebuild
+  std::vector<int> held;    // always simulated (holdVertices)
+  std::vector<std::uint8_t> is_held;
+  // Surface vertices that share a binding (segment and weight) share its blended
+  // frame: on the vessel every ring is one group, so the rebuild from the
+  // centerline blends 57 frames instead of one per vertex.
+  std::vector<int> binding_group;                  // per surface vertex
+  std::vector<int> group_vertex;                   // per group: one vertex bound that way
+  std::vector<Eigen::Quaterniond> group_frame;     // per group, refreshed in scatter()
   int frames_since_check = 0;
   RegionReport report;
   bool dirty = true;
@@ -109,6 +117,7 @@ struct LocalizedBody::Impl {
     F = Points3::Zero(3, surface.nodeCount());
     in_region.assign(surface.nodeCount(), 0);
     in_sub.assign(surface.nodeCount(), 0);
+    is_held.assign(surface.nodeCount(), 0);
     radius = ldef.initial_radius;
     // Ten times the mean edge spring: stiff against the wall, so the boundary
     // layer follows its centerline point, yet well conditioned in the solve.
@@ -123,6 +132,7 @@ struct LocalizedBody::Impl {
       P = line.rest;
       PV = Points3::Zero(3, line.nodeCount());
       centerlineFrames(line, P, frames);
+      groupBindings();
     }
     if (ldef.simulate_all) {
       std::vector<int> all;
@@ -130,6 +140,20 @@ struct LocalizedBody::Impl {
       forced = true;
       rebuild(all);
     }
+  }
+
+  void groupBindings() {
+    std::vector<int> order(surface.nodeCount());
+    std::iota(order.begin(), order.end(), 0);
+    auto key = [&](int v) { return std::make_pair(line.binding[v].segment, line.binding[v].weight); };
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return key(a) < key(b); });
+    binding_group.assign(surface.nodeCount(), -1);
+    group_vertex.clear();
+    for (std::size_t k = 0; k < order.size(); ++k) {
+      if (k == 0 || key(order[k]) != key(order[k - 1])) group_vertex.push_back(order[k]);
+      binding_group[order[k]] = static_cast<int>(group_vertex.size()) - 1;
+    }
+    group_frame.resize(group_vertex.size());
   }
 
   Vec3 unsimulated(int v) const {
@@ -149,12 +173,14 @@ struct LocalizedBody::Impl {
     const auto t0 = Clock::now();
     std::fill(in_region.begin(), in_region.end(), 0);
     region.clear();
-    for (int v : vertices) {
+    auto include = [&](int v) {
       if (!surface.pinned[v] && !in_region[v]) {
         in_region[v] = 1;
         region.push_back(v);
       }
-    }
+    };
+    for (int v : vertices) include(v);
+    for (int v : held) include(v);
     std::sort(region.begin(), region.end());
     const int n = surface.nodeCount();
     std::vector<int> sub_of(n, -1);
@@ -360,10 +386,13 @@ struct LocalizedBody::Impl {
       PV.col(c) = sub_state.v.col(centerline_offset + c);
     }
     centerlineFrames(line, P, frames);
+    for (std::size_t g = 0; g < group_vertex.size(); ++g) group_frame[g] = blendedFrame(frames, line.binding[group_vertex[g]]);
     for (int v = 0; v < X.cols(); ++v) {
       if (in_sub[v] || surface.pinned[v]) continue;
       const SurfaceBinding& bind = line.binding[v];
-      X.col(v) = rebuildPoint(P, frames, bind);
+      // rebuildPoint's expression, with the group's frame.
+      X.col(v) = (1.0 - bind.weight) * P.col(bind.segment) + bind.weight * P.col(bind.segment + 1) +
+                 group_frame[binding_group[v]] * bind.rest_offset;
       V.col(v) = (1.0 - bind.weight) * PV.col(bind.segment) + bind.weight * PV.col(bind.segment + 1);
     }
   }
@@ -417,7 +446,7 @@ struct LocalizedBody::Impl {
     std::vector<int> keep;
     int released = 0;
     for (int v : region) {
-      const bool near_load = d[v] <= radius;
+      const bool near_load = d[v] <= radius || is_held[v];
       const bool settled = offset[v] < ldef.release_tolerance && V.col(v).norm() * 1e-3 < ldef.release_tolerance;
       if (near_load || !settled) {
         keep.push_back(v);
@@ -456,6 +485,33 @@ const Points3& LocalizedBody::velocities() const { return impl_->V; }
 Points3& LocalizedBody::externalForces() { return impl_->F; }
 const Points3& LocalizedBody::centerlinePositions() const { return impl_->P; }
 const std::vector<int>& LocalizedBody::regionVertices() const { return impl_->region; }
+const std::vector<int>& LocalizedBody::heldVertices() const { return impl_->held; }
+
+void LocalizedBody::holdVertices(std::vector<int> vertices) {
+  Impl& b = *impl_;
+  const int n = b.surface.nodeCount();
+  for (std::size_t k = 0; k < vertices.size(); ++k) {
+    if (vertices[k] < 0 || vertices[k] >= n) {
+      throw InputError("holdVertices[" + std::to_string(k) + "]", "vertex " + std::to_string(vertices[k]) +
+                                                                      " out of range [0, " + std::to_string(n) + ")");
+    }
+  }
+  std::sort(vertices.begin(), vertices.end());
+  vertices.erase(std::unique(vertices.begin(), vertices.end()), vertices.end());
+  std::fill(b.is_held.begin(), b.is_held.end(), 0);
+  b.held.clear();
+  for (int v : vertices) {
+    if (b.surface.pinned[v]) continue;
+    b.held.push_back(v);
+    b.is_held[v] = 1;
+    if (!b.in_region[v]) b.dirty = true;
+  }
+}
+
+void LocalizedBody::clearHeld() {
+  std::fill(impl_->is_held.begin(), impl_->is_held.end(), 0);
+  impl_->held.clear();
+}
 const RegionReport& LocalizedBody::regionReport() const { return impl_->report; }
 Vec3 LocalizedBody::unsimulatedPosition(int vertex) const { return impl_->unsimulated(vertex); }
 
@@ -469,6 +525,9 @@ StepReport LocalizedBody::step(double dt) {
   b.report.rebuilt_this_step = false;
   b.followLoads();
   if (b.dirty || !b.integrator) b.rebuild(b.region);
+  // An LR body with nothing to simulate (no loads, no holds, all released) has
+  // an empty system; the integrator is not asked to step zero nodes.
+  if (b.sub.nodeCount() == 0) return StepReport{};
   b.gather();
   const StepReport r = b.integrator->step(b.sub, b.sub_state, dt);
   if (r.stable) {
@@ -482,6 +541,7 @@ double LocalizedBody::solveStatic(double tolerance) {
   Impl& b = *impl_;
   b.followLoads();
   if (b.dirty || !b.integrator) b.rebuild(b.region);
+  if (b.sub.nodeCount() == 0) return 0.0;
   // The radial offsets follow the centerline frames, which change as it bends:
   // a few outer passes make the frozen offsets consistent. Between passes the
   // region grows by the same boundary criterion as in step().

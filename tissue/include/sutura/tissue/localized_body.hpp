@@ -75,8 +75,18 @@ class LocalizedBody {
   // (regions are first made to cover every load). Returns the relative residual.
   double solveStatic(double tolerance = 1e-10);
 
-  // Forces the region to exactly these vertices (tests, calibration).
+  // Forces the region to exactly these vertices plus the held ones (tests, calibration).
   void setRegion(const std::vector<int>& vertices);
+
+  // Held vertices are always simulated and never released, whatever the loads:
+  // the cutting code holds incision lips open, the suture code its punctures.
+  // Replaces the held set; pinned vertices are ignored (they stay clamped).
+  // Takes effect at the next step (one region rebuild if any is not yet simulated).
+  // @throws InputError on a vertex index out of range.
+  void holdVertices(std::vector<int> vertices);
+  // Ends every hold; the vertices are then released by the usual policy once settled.
+  void clearHeld();
+  const std::vector<int>& heldVertices() const;
   const std::vector<int>& regionVertices() const;
   const RegionReport& regionReport() const;
 
