@@ -326,6 +326,31 @@ TEST(Incision, SlitAcrossTheTopOfTheVessel) {
   EXPECT_GT(r.elastic_energy_before_snap, 0.0);
 }
 
+// A floor close to the mesh's own worst angle (47 deg): some snaps need flips to
+// keep it or are refused; either way every triangle still meets it afterwards.
+TEST(Incision, StrictFloorIsKeptByFlipsOrRefusals) {
+  Tissue t;
+  t.def.min_angle_deg = 40.0;
+  t.def.min_area_fraction = 0.3;
+  int flips = 0, skipped = 0, snapped = 0;
+  for (int k = 0; k < 4; ++k) {
+    const double z = t.zWorld((12.3 + 9.1 * k) * kMm);
+    const Step s = cutAndCheck(t, descendingAcross(z, 5.0 * kMm, 5.0 * kMm, -1.0 * kMm));
+    flips += static_cast<int>(s.result.flips.size());
+    skipped += s.result.skipped_crossings;
+    snapped += static_cast<int>(s.result.snapped.size());
+    for (const EdgeFlip& f : s.result.flips) {
+      EXPECT_TRUE(std::binary_search(s.result.remap.changed_triangles.begin(), s.result.remap.changed_triangles.end(),
+                                     f.triangles[0]));
+    }
+  }
+  // The sheet's own triangles are never flipped, so most repairs are refusals.
+  EXPECT_GT(flips + skipped, 0);
+  EXPECT_GT(snapped, 0);
+  RecordProperty("flips", flips);
+  RecordProperty("skipped", skipped);
+}
+
 TEST(Incision, ProgressiveSlitEqualsOneLongSlit) {
   const double x = 0.2 * kMm;
   Tissue once, steps;
