@@ -1,0 +1,360 @@
+// Piercing (tissue/piercing.hpp): the threshold on surface tension, one puncture per
+// piercing, snapping, shaft friction and hold, release when the tail passes.
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/piercing.hpp>
+#include <sutura/tissue/surface_model.hpp>
+#include <sutura/tissue/surface_tension.hpp>
+#include <sutura/tissue/vessel.hpp>
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+namespace sutura::tissue {
+namespace {
+
+// A short clamped vessel (15 mm, 16 rings): stiff enough for a newton at statics, quick to solve.
+TriangleMesh shortVessel() {
+  VesselDef d;
+  d.length = 15e-3;
+  d.rings = 16;
+  return makeVessel(d);
+}
+
+struct Patch {
+  TriangleMesh mesh = shortVessel();
+  MassSpringModel model;
+  MassSpringState state;
+  int tri = -1;  // a side triangle on top of the vessel, mid-span
+  Vec3 centroid = Vec3::Zero();
+
+  Patch() {
+    std::vector<std::uint8_t> pinned(mesh.vertexCount(), 0);
+    for (int i = 0; i < mesh.vertexCount(); ++i)
+      if (mesh.vertices(2, i) <= 1e-9 || mesh.vertices(2, i) >= 15e-3 - 1e-9) pinned[i] = 1;
+    model = buildSurfaceModel(mesh, MaterialDef{}, pinned, Vec3::Zero());
+    state = makeState(model);
+    double best = -1.0;
+    for (int t = 0; t < mesh.triangleCount(); ++t) {
+      Vec3 c = Vec3::Zero();
+      for (int k : mesh.triangles[t]) c += mesh.vertices.col(k) / 3.0;
+      const double score = c.y() - std::abs(c.z() - 7.5e-3);
+      if (score > best) best = score, tri = t, centroid = c;
+    }
+  }
+  // Static equilibrium under a downward load F spread over the triangle at its centroid.
+  void press(double F) {
+    state.f_ext.setZero();
+    for (int k : mesh.triangles[tri]) state.f_ext.col(k) = Vec3(0, -F / 3.0, 0);
+    ASSERT_LT(solveStatic(model, state, 1e-13), 1e-10);
+    state.v.setZero();
+  }
+  Vec3 point(const Vec3& b) const {
+    const Triangle& t = mesh.triangles[tri];
+    return b[0] * state.x.col(t[0]) + b[1] * state.x.col(t[1]) + b[2] * state.x.col(t[2]);
+  }
+  // The tip's contact: shape point at the polyline's tip, on the triangle at b.
+  collision::Contact tipContact(const Vec3& b, const std::vector<Vec3>& shaft, double depth = 1e-4) const {
+    collision::Contact c;
+    c.id = 0;
+    c.tool_feature = 7;
+    c.triangle = tri;
+    c.barycentric = b;
+    c.point_W = point(b);
+    c.point_shape_W = shaft.back();
+    c.normal_W = Vec3::UnitY();
+    c.depth = depth;
+    return c;
+  }
+};
+
+// A vertical straight needle, tail above, tip at `tip`.
+std::vector<Vec3> verticalShaft(const Vec3& tip) {
+  return {tip + Vec3(0, 4e-3, 0), tip + Vec3(0, 2e-3, 0), tip + Vec3(0, 1e-3, 0), tip};
+}
+
+ShaftView view(const std::vector<Vec3>& pts, const Vec3& v = Vec3::Zero()) {
+  ShaftView s;
+  s.tool_feature = 7;
+  s.points_W = pts;
+  s.p_WO = pts.front();
+  s.v_W = v;
+  return s;
+}
+
+TEST(Piercing, ValidateNamesTheField) {
+  PiercingDef d;
+  d.threshold = -0.1;
+  try {
+    validate(d, "PiercingDef");
+    FAIL() << "negative threshold accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "PiercingDef.threshold");
+  }
+  d = PiercingDef{};
+  d.friction_speed = 0.0;
+  EXPECT_THROW(validate(d), InputError);
+  d = PiercingDef{};
+  d.hole_radius = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(validate(d), InputError);
+  EXPECT_NO_THROW(validate(PiercingDef{}));
+}
+
+// Loads rising by 0.05 N a step: no puncture while T <= threshold, exactly one on the
+// step T first exceeds it, with T within one step's increment of the threshold.
+TEST(Piercing, PiercesOnceTheStepTensionExceedsTheThreshold) {
+  Patch patch;
+  PiercingDef def;
+  def.threshold = 0.52;
+  PiercingState st = makePiercingState(1);
+  const Vec3 b(0.3, 0.3, 0.4);
+  const double dF = 0.05;
+  int pierced_at = -1;
+  double T_before = 0.0, T_at = 0.0;
+  for (int k = 1; k <= 20 && pierced_at < 0; ++k) {
+    patch.press(k * dF);
+    const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+    const ShaftView needle = view(shaft);
+    std::vector<collision::Contact> contacts = {patch.tipContact(b, shaft)};
+    dropContactsAtPunctures(def, st, patch.state.x, {&needle, 1}, contacts);
+    std::vector<Event> events;
+    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, contacts, {&needle, 1},
+                   k * 1e-3, events);
+    if (st.punctures.empty()) {
+      EXPECT_EQ(st.phase[0], TipPhase::kPressing);
+      EXPECT_LE(st.tip_tension[0], def.threshold);
+      EXPECT_TRUE(events.empty());
+      T_before = st.tip_tension[0];
+    } else {
+      pierced_at = k;
+      T_at = st.tip_tension[0];
+      ASSERT_EQ(events.size(), 1u);
+      EXPECT_EQ(events[0].kind, EventKind::kPiercing);
+      EXPECT_NEAR(events[0].force_W.norm(), T_at, 1e-12);
+      EXPECT_NEAR((events[0].point_W - patch.point(b)).norm(), 0.0, 1e-15);
+      EXPECT_NEAR(events[0].time, k * 1e-3, 1e-15);
+    }
+  }
+  ASSERT_GT(pierced_at, 0);
+  // T balances the load at statics: the puncture comes at 0.55 N, the first load over 0.52 N.
+  EXPECT_EQ(pierced_at, 11);
+  EXPECT_GT(T_at, def.threshold);
+  EXPECT_LE(T_at - def.threshold, dF * (1.0 + 1e-6));
+  EXPECT_LE(T_before, def.threshold);
+  ASSERT_EQ(st.punctures.size(), 1u);
+  const TissuePuncture& p = st.punctures[0];
+  EXPECT_EQ(p.triangle, patch.tri);
+  EXPECT_EQ(p.needle, 0);
+  EXPECT_FALSE(p.snapped);
+  EXPECT_DOUBLE_EQ(p.weights[0] + p.weights[1] + p.weights[2], 1.0);
+
+  // Pressing on: the tip's contacts at the hole no longer push and no second puncture is made.
+  for (int k = 0; k < 5; ++k) {
+    patch.press((pierced_at + k) * dF);
+    const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+    const ShaftView needle = view(shaft);
+    std::vector<collision::Contact> contacts = {patch.tipContact(b, shaft)};
+    EXPECT_EQ(dropContactsAtPunctures(def, st, patch.state.x, {&needle, 1}, contacts), 1);
+    EXPECT_TRUE(contacts.empty());
+    std::vector<Event> events;
+    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, contacts, {&needle, 1},
+                   0.1, events);
+    EXPECT_EQ(st.punctures.size(), 1u);
+    EXPECT_EQ(st.phase[0], TipPhase::kFree);
+  }
+}
+
+// The threshold exactly reached is not exceeded: no puncture.
+TEST(Piercing, ExactlyAtTheThresholdDoesNotPierce) {
+  Patch patch;
+  patch.press(0.4);
+  const Vec3 b(1.0 / 3, 1.0 / 3, 1.0 / 3);
+  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+  const ShaftView needle = view(shaft);
+  const std::vector<collision::Contact> contacts = {patch.tipContact(b, shaft)};
+  PiercingState st = makePiercingState(1);
+  std::vector<Event> events;
+  PiercingDef def;
+  def.threshold = 1e9;
+  updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, contacts, {&needle, 1}, 0,
+                 events);
+  def.threshold = st.tip_tension[0];
+  updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, contacts, {&needle, 1}, 0,
+                 events);
+  EXPECT_TRUE(st.punctures.empty());
+  EXPECT_NEAR(st.tip_tension[0], 0.4, 1e-8);
+  def.threshold = std::nextafter(st.tip_tension[0], 0.0);
+  updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, contacts, {&needle, 1}, 0,
+                 events);
+  EXPECT_EQ(st.punctures.size(), 1u);
+}
+
+// The side of the shaft pressing harder than the threshold does not pierce.
+TEST(Piercing, OnlyTheTipPierces) {
+  Patch patch;
+  patch.press(2.0);
+  const Vec3 b(0.2, 0.5, 0.3);
+  // Shaft lying along z through the contact point: the contact is at its middle.
+  const Vec3 c = patch.point(b);
+  const std::vector<Vec3> shaft = {c - Vec3(0, 0, 3e-3), c - Vec3(0, 0, 1e-3), c + Vec3(0, 0, 1e-3),
+                                   c + Vec3(0, 0, 3e-3)};
+  const ShaftView needle = view(shaft);
+  collision::Contact contact = patch.tipContact(b, shaft);
+  contact.point_shape_W = c + Vec3(0, 0.2e-3, 0);
+  PiercingState st = makePiercingState(1);
+  std::vector<Event> events;
+  updatePiercing(PiercingDef{}, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
+                 {&needle, 1}, 0, events);
+  EXPECT_TRUE(st.punctures.empty());
+  EXPECT_EQ(st.phase[0], TipPhase::kFree);
+}
+
+// A needle path that never meets tissue: a documented no-op.
+TEST(Piercing, NoContactsIsANoOp) {
+  Patch patch;
+  const std::vector<Vec3> shaft = verticalShaft(Vec3(0, 0.05, 7.5e-3));
+  const ShaftView needle = view(shaft, Vec3(0, -0.01, 0));
+  PiercingState st = makePiercingState(1);
+  std::vector<Event> events;
+  Points3 f = Points3::Zero(3, patch.model.nodeCount());
+  std::vector<ContactSpring> holds;
+  std::vector<int> feature;
+  applyShaftForces(PiercingDef{}, st, patch.state.x, patch.state.v, {&needle, 1}, f, holds, feature);
+  updatePiercing(PiercingDef{}, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {},
+                 {&needle, 1}, 0, events);
+  EXPECT_TRUE(st.punctures.empty());
+  EXPECT_TRUE(events.empty());
+  EXPECT_TRUE(holds.empty());
+  EXPECT_EQ(f.norm(), 0.0);
+}
+
+// A hit within snap_distance of a vertex binds to that vertex: the hole moves at
+// most snap_distance (here 0.05 mm) from where the tip hit.
+TEST(Piercing, SnapsToANearbyNodeWithinTheSnapDistance) {
+  Patch patch;
+  patch.press(1.0);
+  const Triangle& t = patch.mesh.triangles[patch.tri];
+  const Vec3 corner = patch.state.x.col(t[1]);
+  // 0.05 mm from vertex 1 toward the centroid.
+  const Vec3 c = patch.point(Vec3(1.0 / 3, 1.0 / 3, 1.0 / 3));
+  const double u = 0.05e-3 / (c - corner).norm();
+  const Vec3 b(u / 3, 1.0 - 2.0 * u / 3, u / 3);
+  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+  const ShaftView needle = view(shaft);
+  const collision::Contact contact = patch.tipContact(b, shaft);
+  PiercingState st = makePiercingState(1);
+  std::vector<Event> events;
+  PiercingDef def;
+  def.threshold = 0.5;
+  updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
+                 {&needle, 1}, 0, events);
+  ASSERT_EQ(st.punctures.size(), 1u);
+  EXPECT_TRUE(st.punctures[0].snapped);
+  EXPECT_EQ(st.punctures[0].weights[1], 1.0);
+  const double jump = (puncturePoint(st.punctures[0], patch.state.x) - contact.point_W).norm();
+  EXPECT_NEAR(jump, 0.05e-3, 1e-12);
+  EXPECT_LE(jump, def.snap_distance);
+}
+
+// Friction: against the relative motion, equal and opposite, regularised, zero at rest.
+// The hold: a linear transverse spring pulling the hole onto the shaft, no axial part.
+TEST(Piercing, ShaftFrictionAndHold) {
+  Patch patch;
+  patch.press(0.8);
+  const Vec3 b(0.3, 0.3, 0.4);
+  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+  PiercingDef def;
+  def.threshold = 0.5;
+  PiercingState st = makePiercingState(1);
+  {
+    const ShaftView needle = view(shaft);
+    const collision::Contact contact = patch.tipContact(b, shaft);
+    std::vector<Event> events;
+    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
+                   {&needle, 1}, 0, events);
+    ASSERT_EQ(st.punctures.size(), 1u);
+  }
+  const TissuePuncture& p = st.punctures[0];
+  for (double speed : {0.0, 1e-4, 1e-3, 0.1, -0.1}) {
+    // Needle moving down (-y, into the tissue) at `speed`; the tissue at rest.
+    const ShaftView needle = view(shaft, Vec3(0, -speed, 0));
+    Points3 f = Points3::Zero(3, patch.model.nodeCount());
+    std::vector<ContactSpring> holds;
+    std::vector<int> feature;
+    applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, f, holds, feature);
+    Vec3 on_tissue = Vec3::Zero();
+    for (int i = 0; i < f.cols(); ++i) on_tissue += f.col(i);
+    const double expected = def.friction * speed / std::sqrt(speed * speed + def.friction_speed * def.friction_speed);
+    EXPECT_NEAR(on_tissue.y(), -expected, 1e-15) << speed;
+    EXPECT_NEAR(on_tissue.x(), 0.0, 1e-15);
+    EXPECT_NEAR((on_tissue + st.friction_on_needle_W[0]).norm(), 0.0, 1e-18);
+    if (speed == 0.0) {
+      EXPECT_EQ(on_tissue.norm(), 0.0);
+    }
+    if (std::abs(speed) == 0.1) {
+      EXPECT_NEAR(std::abs(on_tissue.y()), def.friction, 1e-4 * def.friction);
+    }
+    // At each node by the puncture's weights.
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(f(1, p.nodes[k]), -expected * p.weights[k], 1e-15);
+
+    ASSERT_EQ(holds.size(), 4u);
+    EXPECT_EQ(feature, std::vector<int>(4, 7));
+    // Displace the tissue sideways and along the shaft: only the sideways part is pulled back.
+    Points3 x = patch.state.x;
+    const Vec3 shift(0.1e-3, 0.2e-3, -0.05e-3);
+    for (int k = 0; k < 3; ++k) x.col(p.nodes[k]) += shift;
+    Vec3 hold_force = Vec3::Zero();
+    for (const ContactSpring& s : holds) hold_force -= s.force(x) * s.normal_W;
+    const Vec3 offset = puncturePoint(p, x) - closestShaftPoint(shaft, puncturePoint(p, x)).point_W;
+    const Vec3 transverse(offset.x(), 0.0, offset.z());
+    EXPECT_NEAR((hold_force + def.hold_stiffness * transverse).norm(), 0.0, 1e-12);
+  }
+}
+
+// The tail passing the hole releases it (kExit), once; its contacts push again.
+TEST(Piercing, ReleasedWhenTheTailPasses) {
+  Patch patch;
+  patch.press(0.8);
+  const Vec3 b(0.3, 0.3, 0.4);
+  PiercingDef def;
+  def.threshold = 0.5;
+  PiercingState st = makePiercingState(1);
+  std::vector<Event> events;
+  {
+    const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+    const ShaftView needle = view(shaft);
+    const collision::Contact contact = patch.tipContact(b, shaft);
+    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
+                   {&needle, 1}, 0, events);
+    ASSERT_EQ(st.punctures.size(), 1u);
+  }
+  const Vec3 hole = puncturePoint(st.punctures[0], patch.state.x);
+  // Needle pushed down until its tail is 0.1 mm above the hole, then 0.1 mm below.
+  for (double tail_height : {1e-3, 0.1e-3, -0.1e-3, -1e-3}) {
+    const std::vector<Vec3> shaft = verticalShaft(hole + Vec3(0, tail_height - 4e-3, 0));
+    const ShaftView needle = view(shaft);
+    events.clear();
+    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {}, {&needle, 1}, 1.0,
+                   events);
+    if (tail_height > 0) {
+      EXPECT_EQ(st.punctures[0].needle, 0);
+      EXPECT_TRUE(st.released_this_step.empty());
+    } else if (tail_height == -0.1e-3) {
+      EXPECT_EQ(st.punctures[0].needle, -1);
+      EXPECT_EQ(st.released_this_step, std::vector<int>{0});
+      ASSERT_EQ(events.size(), 1u);
+      EXPECT_EQ(events[0].kind, EventKind::kExit);
+    } else {
+      EXPECT_TRUE(st.released_this_step.empty());
+      EXPECT_TRUE(events.empty());
+    }
+  }
+  const std::vector<Vec3> shaft = verticalShaft(hole);
+  const ShaftView needle = view(shaft);
+  std::vector<collision::Contact> contacts = {patch.tipContact(b, shaft)};
+  EXPECT_EQ(dropContactsAtPunctures(def, st, patch.state.x, {&needle, 1}, contacts), 0);
+  EXPECT_EQ(contacts.size(), 1u);
+}
+
+}  // namespace
+}  // namespace sutura::tissue

@@ -1,0 +1,127 @@
+// Piercing (paper section V.B, Fig 5 a.1-a.2): a needle tip pressing the surface
+// meets surface-tension resistance until T exceeds the piercing threshold; then a
+// puncture is made, bound to the tissue, and the needle's shaft slides through it
+// with friction until the needle's tail passes it. Tissue knows no tool type: a
+// needle is a ShaftView (its centre line as a polyline, tail first, and its rigid
+// velocity field) plus the Contact::tool_feature its contacts carry. The suture, if
+// the scene has one, takes punctures over when they are released (released_this_step).
+//
+// Phases per needle: kFree (no tip contact that pushes) -> kPressing (T compared
+// with the threshold each step) -> a puncture is made and the phase returns to kFree;
+// the needle holds that puncture until its tail passes it.
+// Units SI; frame W.
+#pragma once
+
+#include <sutura/collision/contact.hpp>
+#include <sutura/core/types.hpp>
+#include <sutura/tissue/integrator.hpp>
+#include <sutura/tissue/mass_spring.hpp>
+
+#include <array>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace sutura::tissue {
+
+struct PiercingDef {
+  // N, on the surface tension T of the tip's contact nodes. A 4-0 taper needle
+  // through a vessel wall takes a few tenths of a newton.
+  double threshold = 0.5;
+  // N, kinetic friction of the shaft in a puncture, and the speed (m/s) below which
+  // it is regularised to zero: F = friction u / sqrt(u^2 + friction_speed^2), so
+  // it vanishes at rest and stays continuous through a reversal.
+  double friction = 0.05;
+  double friction_speed = 1.0e-3;
+  // m: contacts of a needle within this distance of a puncture it holds do not
+  // push (the shaft is in the hole). It must cover the wire's footprint on the
+  // triangles around the hole at an oblique crossing.
+  double hole_radius = 1.0e-3;
+  // m: a puncture closer than this to a vertex is bound to that vertex alone (the
+  // Cutting issue's snapping rule: the node moves at most this far, here not at all).
+  double snap_distance = 0.1e-3;
+  // N/m: bilateral spring holding a puncture on the shaft sideways (transverse to
+  // the shaft), so the hole moves with the needle through it. 0 disables it.
+  double hold_stiffness = 2000.0;
+};
+
+// @throws InputError("<where>.<field>", ...) for a negative or non-finite value or
+// a non-positive friction_speed or hole_radius.
+void validate(const PiercingDef& def, const std::string& where = "PiercingDef");
+
+enum class TipPhase : std::uint8_t { kFree, kPressing };
+const char* toString(TipPhase phase);
+
+// A hole in the tissue, bound to barycentric coordinates on a triangle (or to one
+// vertex when snapped). Its point follows the tissue: p = sum_k weights[k] x(nodes[k]).
+struct TissuePuncture {
+  int id = -1;
+  int triangle = -1;
+  std::array<int, 3> nodes{-1, -1, -1};
+  std::array<double, 3> weights{0.0, 0.0, 0.0};
+  bool snapped = false;
+  int needle = -1;  // index of the needle holding it, -1 once its tail has passed
+  double time = 0.0;  // s, when it was made
+  Vec3 normal_W = Vec3::Zero();  // unit, the contact normal it was made along
+};
+
+// The needle as tissue sees it. points_W: its centre line, tail first and tip last
+// (at least two points). Velocity of a material point q: v_W + omega_W x (q - p_WO).
+struct ShaftView {
+  int tool_feature = -1;
+  std::span<const Vec3> points_W;
+  Vec3 p_WO = Vec3::Zero();
+  Vec3 v_W = Vec3::Zero();      // m/s
+  Vec3 omega_W = Vec3::Zero();  // rad/s
+};
+
+struct PiercingState {
+  std::vector<TissuePuncture> punctures;  // in order of creation (id = index)
+  std::vector<TipPhase> phase;            // per needle
+  std::vector<double> tip_tension;        // per needle, N: T of the last check (0 when free)
+  std::vector<Vec3> friction_on_needle_W; // per needle, N: this step's hole friction on it
+  std::vector<int> released_this_step;    // puncture ids whose needle's tail passed this step
+};
+
+PiercingState makePiercingState(int needle_count);
+
+Vec3 puncturePoint(const TissuePuncture& p, const Points3& x);
+Vec3 punctureVelocity(const TissuePuncture& p, const Points3& v);
+
+// Closest point of a shaft polyline to p: the point, the unit tangent there (tail
+// to tip), and its arc length from the tail.
+struct ShaftPoint {
+  Vec3 point_W = Vec3::Zero();
+  Vec3 tangent_W = Vec3::UnitX();
+  double arc = 0.0;  // m
+};
+ShaftPoint closestShaftPoint(std::span<const Vec3> points_W, const Vec3& p_W);
+
+// Stage 1, after collision and before the contact response: removes from `contacts`
+// every contact of a needle within hole_radius of a puncture that needle holds.
+// Returns how many were removed. Contact ids are left as collision gave them.
+int dropContactsAtPunctures(const PiercingDef& def, const PiercingState& state, const Points3& x,
+                            std::span<const ShaftView> needles, std::vector<collision::Contact>& contacts);
+
+// Stage 2, before the solve: the shaft's friction on each held puncture, added to
+// f (3 x n) at the puncture's weights; its reaction on the needle is stored in
+// friction_on_needle_W. Also appends a bilateral transverse hold per puncture to
+// `holds` (two one-sided ContactSprings per transverse axis, with feature
+// `hold_feature[k]` = the needle's tool_feature), when hold_stiffness > 0.
+void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points3& x, const Points3& v,
+                      std::span<const ShaftView> needles, Points3& f, std::vector<ContactSpring>& holds,
+                      std::vector<int>& hold_feature);
+
+// Stage 3, after the solve (x, v at the end of the step): per needle, the tip's
+// pushing contacts (those whose shape point is nearest the polyline's last segment)
+// give the contact nodes; T = surfaceTension of them; above the threshold one puncture
+// is made at the deepest tip contact and a kPiercing event appended. Then each held
+// puncture whose needle's tail has passed it is released (kExit event).
+// `contacts` are this step's contacts after dropContactsAtPunctures.
+// @throws InputError if a contact's triangle is out of range.
+void updatePiercing(const PiercingDef& def, const MassSpringModel& model, const std::vector<Triangle>& triangles,
+                    PiercingState& state, const Points3& x, const Points3& v,
+                    std::span<const collision::Contact> contacts, std::span<const ShaftView> needles, double time,
+                    std::vector<Event>& events);
+
+}  // namespace sutura::tissue
