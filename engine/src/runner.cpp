@@ -46,12 +46,14 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
 
   std::FILE* trace = nullptr;
   const bool tools = !scene.tools.empty();
+  const bool suture = scene.piercing || scene.suture;
   if (scene.outputs.trace) {
     trace = std::fopen(summary.trace_path.c_str(), "w");
     if (!trace) throw InputError(summary.trace_path, "cannot open for writing");
-    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s,wall_step_us\n",
+    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s%s,wall_step_us\n",
                  tools ? ",tool_force_x_N,tool_force_y_N,tool_force_z_N,tool_torque_x_Nm,tool_torque_y_Nm,tool_torque_z_Nm"
-                       : "");
+                       : "",
+                 suture ? ",feedback_x_N,feedback_y_N,feedback_z_N,tip_tension_N,thread_tension_N,punctures" : "");
   }
 
   // Round, not truncate: duration / time_step is rarely an exact binary fraction.
@@ -78,6 +80,11 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
         const Vec3& f = forces.tool_force_W;
         const Vec3& m = forces.tool_torque_W;
         std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%.17g", f.x(), f.y(), f.z(), m.x(), m.y(), m.z());
+      }
+      if (suture) {
+        const SutureReadout r = world.suture();
+        std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%d", r.feedback_W.x(), r.feedback_W.y(), r.feedback_W.z(),
+                     r.tip_tension, r.thread_on_needle_W.norm(), r.tissue_punctures);
       }
       std::fprintf(trace, ",%.3f\n", profile.total_us);
     }

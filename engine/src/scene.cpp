@@ -375,6 +375,28 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     const std::string field = e.where().substr(e.where().find('.') + 1);
     throw InputError(root.field("contact").field(field).str(), messageOf(e));
   }
+  // --- suture stage (piercing, thread)
+  if (scene.piercing || scene.suture) {
+    int needles = 0;
+    for (const ToolDef& t : scene.tools) needles += t.kind == tools::ToolKind::kNeedle;
+    const FieldPath at = root.field(scene.suture ? "suture" : "piercing");
+    if (needles == 0) throw InputError(at.str(), "needs a needle in /tools, found none");
+  }
+  if (scene.piercing) {
+    try {
+      tissue::validate(*scene.piercing, "piercing");
+    } catch (const InputError& e) {
+      throw InputError(root.field("piercing").field(e.where().substr(e.where().find('.') + 1)).str(), messageOf(e));
+    }
+  }
+  if (scene.suture) {
+    try {
+      suture::validate(*scene.suture);
+    } catch (const InputError& e) {
+      throw InputError(root.field("suture").field(e.where().substr(e.where().find("::") + 2)).str(), messageOf(e));
+    }
+  }
+  // --- end suture stage
   if (scene.contact.mode == tissue::ContactMode::kImplicit && scene.tissue.model != ModelKind::kSurface)
     throw InputError(root.field("contact").field("mode").str(),
                      "\"implicit\" contact needs the \"surface\" tissue model; lr and hybrid take \"lagged\"");
@@ -803,6 +825,35 @@ void readContact(const json& j, const std::string& where, tissue::ContactRespons
   optional(j, where, "damping", d.damping, numberIn("N s/m"));
 }
 
+void readPiercing(const json& j, const std::string& where, tissue::PiercingDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"threshold", "friction", "friction_speed", "hole_radius", "snap_distance", "hold_stiffness"});
+  optional(j, where, "threshold", d.threshold, numberIn("N"));
+  optional(j, where, "friction", d.friction, numberIn("N"));
+  optional(j, where, "friction_speed", d.friction_speed, numberIn("m/s"));
+  optional(j, where, "hole_radius", d.hole_radius, numberIn("m"));
+  optional(j, where, "snap_distance", d.snap_distance, numberIn("m"));
+  optional(j, where, "hold_stiffness", d.hold_stiffness, numberIn("N/m"));
+}
+
+void readSuture(const json& j, const std::string& where, suture::SutureDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"link_count", "link_length", "total_length", "thread_radius", "knot_size",
+                               "sliding_threshold", "tension_rate", "gravity", "tail_relax_time", "max_sliding_speed"});
+  optional(j, where, "link_count", d.link_count, kInt);
+  // Either length may be given alone: the other one then follows from link_count.
+  if (Reader::find(j, "link_length") && !Reader::find(j, "total_length")) d.total_length = 0.0;
+  optional(j, where, "link_length", d.link_length, numberIn("m"));
+  optional(j, where, "total_length", d.total_length, numberIn("m"));
+  optional(j, where, "thread_radius", d.thread_radius, numberIn("m"));
+  optional(j, where, "knot_size", d.knot_size, numberIn("m"));
+  optional(j, where, "sliding_threshold", d.sliding_threshold, numberIn("N"));
+  optional(j, where, "tension_rate", d.tension_rate, numberIn("N/s"));
+  optional(j, where, "gravity", d.gravity, vec3In("m/s^2"));
+  optional(j, where, "tail_relax_time", d.tail_relax_time, numberIn("s"));
+  optional(j, where, "max_sliding_speed", d.max_sliding_speed, numberIn("m/s"));
+}
+
 void readOutputs(const json& j, const std::string& where, OutputDef& outputs) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"trace", "summary", "final_mesh"});
@@ -815,7 +866,8 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   SceneDef scene;
   scene.base_dir = base_dir;
   Reader::requireObject(j, "");
-  Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs", "tools", "contact"});
+  Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs", "tools", "contact",
+                            "piercing", "suture"});
   optional(j, "", "name", scene.name, [](const json& v, const std::string& w) { return Reader::string(v, w); });
   const json* tissue = Reader::find(j, "tissue");
   if (!tissue) throw InputError("/tissue", "missing required field \"tissue\"");
@@ -833,6 +885,8 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   }
   if (const json* contact = Reader::find(j, "contact")) readContact(*contact, "/contact", scene.contact);
   if (const json* outputs = Reader::find(j, "outputs")) readOutputs(*outputs, "/outputs", scene.outputs);
+  if (const json* piercing = Reader::find(j, "piercing")) readPiercing(*piercing, "/piercing", scene.piercing.emplace());
+  if (const json* suture = Reader::find(j, "suture")) readSuture(*suture, "/suture", scene.suture.emplace());
   return scene;
 }
 

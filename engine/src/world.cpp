@@ -37,14 +37,25 @@ bool World::step(double dt) {
     w.collide();
     w.profile.stages.push_back({"collision", microsecondsSince(stage_start)});
     stage_start = Clock::now();
+    if (w.suture_stage) w.suture_stage->prepare(w);  // suture stage: needle contacts at its holes
     w.respond();
     w.profile.stages.push_back({"contact", microsecondsSince(stage_start)});
   }
 
+  if (w.suture_stage) {  // suture stage: friction, holds, thread step and its loads, before the solve
+    stage_start = Clock::now();
+    w.suture_stage->load(w, dt);
+    w.profile.stages.push_back({"suture", microsecondsSince(stage_start)});
+  }
   stage_start = Clock::now();
   const tissue::StepReport report = w.solve(dt);
   if (report.stable) w.readContactForces();
   w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
+  if (report.stable && w.suture_stage) {  // suture stage: piercing, handover, readouts
+    stage_start = Clock::now();
+    w.suture_stage->finish(w);
+    w.profile.stages.push_back({"piercing", microsecondsSince(stage_start)});
+  }
 
   const double t_end = w.state.time + (report.stable ? 0.0 : dt);
   if (!report.stable) {

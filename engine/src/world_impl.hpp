@@ -11,6 +11,8 @@
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/surface_model.hpp>
 
+#include "suture_stage.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -305,7 +307,9 @@ struct World::Impl {
         loads(resolveLoads(scene, mesh, model.pinned)) {
     buildLocalized();
     buildTools();
+    if (SutureStage::wanted(scene)) suture_stage.emplace(*this);
   }
+  std::optional<SutureStage> suture_stage;  // scenes with a piercing or suture block
 
   void applyLoads(double t) {
     state.f_ext.setZero();

@@ -13,6 +13,8 @@ namespace {
 // A span whose chord is within this fraction of its thread is taut (straight): closer
 // than that, the hanging shape's sag is below 2e-5 of the span and not worth a solve.
 constexpr double kTautFraction = 1e-9;
+// Slack (in links) within which a hole-to-hole span still counts as taut; see stage 4.
+constexpr double kTautBandLinks = 0.3;
 
 std::string str(double v) {
   std::ostringstream os;
@@ -154,18 +156,25 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
     st.was_sliding[c] = P[c].sliding;
     P[c].sliding = false;
   }
-  if (m > 0 && overreach() > 0.0 && P[0].at_friction_limit) {
-    std::vector<double>& slack = st.slack;
-    std::vector<double>& supply = st.supply;
-    slack.assign(m, 0.0);
-    supply.assign(m, 0.0);
-    for (int c = 0; c + 1 < m; ++c) {
-      const double thread = P[c + 1].s - P[c].s;
-      slack[c] = std::clamp(thread - (P[c + 1].point_W - P[c].point_W).norm(), 0.0,
-                            std::max(0.0, thread - model.min_puncture_spacing));
-    }
+  std::vector<double>& slack = st.slack;
+  std::vector<double>& supply = st.supply;
+  slack.assign(m, 0.0);
+  supply.assign(m, 0.0);
+  for (int c = 0; c + 1 < m; ++c) {
+    const double thread = P[c + 1].s - P[c].s;
+    slack[c] = std::clamp(thread - (P[c + 1].point_W - P[c].point_W).norm(), 0.0,
+                          std::max(0.0, thread - model.min_puncture_spacing));
+  }
+  // A hole gives thread if its grip was at the limit last step, or if the span behind it
+  // has gone slack (the tissue moved its holes together) while the pull exceeds what
+  // the grips up to it can hold: the tail side then carries nothing, and the massless
+  // thread takes the slack up in this step instead of passing a step without tension.
+  auto gives = [&](int c) {
+    return P[c].at_friction_limit || (c + 1 < m && slack[c] > 0.0 && st.pull > (c + 1) * model.sliding_threshold);
+  };
+  if (m > 0 && overreach() > 0.0 && gives(0)) {
     supply[m - 1] = st.knot_seated ? 0.0 : std::max(0.0, model.knot_seat_arc - P[m - 1].s);
-    for (int c = m - 2; c >= 0; --c) supply[c] = slack[c] + (P[c + 1].at_friction_limit ? supply[c + 1] : 0.0);
+    for (int c = m - 2; c >= 0; --c) supply[c] = slack[c] + (gives(c + 1) ? supply[c + 1] : 0.0);
     double delta = std::min({overreach(), supply[0], model.max_sliding_speed * in.dt});
     for (int c = 0; c < m && delta > 0.0; ++c) {
       P[c].s = std::min(P[c].s + delta, model.knot_seat_arc);
@@ -222,7 +231,12 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
       const SpanNodes sn = spanNodes(model, s_a, P[c].s);
       const double thread = P[c].s - s_a, rho = (B - A).norm();
       span_dir[c] = unitOr(B - A, Vec3::UnitX());
-      if (sn.count == 0 || rho >= thread * (1.0 - kTautFraction)) {
+      // A span between two holes stays taut within a band of slack that the tissue's
+      // motion under the span's own tension opens in one step (its holes are solved
+      // with the tensions as dead loads): dropping the tension for that step would
+      // let the tissue spring back and the span alternate taut / slack every step.
+      const double band = c == 0 ? thread * kTautFraction : std::max(thread * kTautFraction, kTautBandLinks * l);
+      if (sn.count == 0 || rho >= thread - band) {
         const double short_by = placeStraightSpan(st.x_W, sn.first, sn.count, A, B, sn.first_length, l, sn.last_length);
         st.max_constraint_error = std::max(st.max_constraint_error, short_by);
         P[c].catenary_W.setZero();

@@ -8,6 +8,8 @@
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/material.hpp>
+#include <sutura/tissue/piercing.hpp>
+#include <sutura/suture/suture_def.hpp>
 #include <sutura/tissue/vessel.hpp>
 #include <sutura/tools/needle.hpp>
 #include <sutura/tools/scalpel.hpp>
@@ -16,6 +18,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -98,6 +101,13 @@ struct SceneDef {
   // CollisionWorld, and steps exactly as before tools existed.
   std::vector<ToolDef> tools;
   tissue::ContactResponseDef contact;  // penalty response of tool contacts (used only with tools)
+  // Suture (docs/suture.md). `piercing`: needle tips pierce at the surface-tension
+  // threshold and slide through their punctures with friction (absent: needles
+  // only press). `suture`: a thread on the first needle's tail takes the punctures
+  // over when the tail passes them; it needs piercing (its defaults apply when the
+  // block is absent). Neither: no suture stage is built.
+  std::optional<tissue::PiercingDef> piercing;
+  std::optional<suture::SutureDef> suture;
   OutputDef outputs;
   std::string base_dir;  // where relative asset paths resolve (the scene file's folder)
 };

@@ -49,6 +49,28 @@ struct ForceReadout {
   int contacts = 0;  // contacts that pushed this step
 };
 
+// Suture scenes (scene blocks "piercing" / "suture"; empty otherwise): the needle's
+// force feedback and the thread after the last step. World frame, SI units.
+struct SutureReadout {
+  bool active = false;  // the scene has a suture stage
+  // What a haptic device renders: the needle's contacts (tool_force_W), the holes'
+  // friction on the shaft and the thread's pull on the tail (first span's tension).
+  Vec3 feedback_W = Vec3::Zero();
+  Vec3 friction_on_needle_W = Vec3::Zero();
+  Vec3 thread_on_needle_W = Vec3::Zero();
+  // Sum of the loads the thread put on the tissue at its punctures this step.
+  Vec3 thread_on_tissue_W = Vec3::Zero();
+  double tip_tension = 0.0;       // N, T of the pressing tip (0 when not pressing)
+  int tissue_punctures = 0;       // pierced so far
+  int needle_punctures = 0;       // held by the needle's shaft now
+  std::vector<double> thread_arcs;  // m, per thread puncture: arc length from the needle end, ascending
+  std::vector<double> tensions;     // N, per span of the thread
+  double knot_seat_arc = 0.0;       // m, no hole's arc may exceed it
+  bool knot_seated = false;
+  double tension_residual = 0.0;    // N, Algorithm 1's force imbalance
+  Points3 thread_W;                 // the thread's polyline (nodes and holes), m
+};
+
 class World {
  public:
   // @throws InputError naming the field (JSON pointer) or element at fault.
@@ -86,6 +108,7 @@ class World {
   // Events since the last call (and clears them).
   std::vector<Event> takeEvents();
   const Profile& lastProfile() const;
+  SutureReadout suture() const;
   RenderData renderData() const;
 
   struct Impl;

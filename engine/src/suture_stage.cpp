@@ -1,0 +1,179 @@
+#include "suture_stage.hpp"
+
+#include "world_impl.hpp"
+
+#include <algorithm>
+#include <string>
+
+namespace sutura {
+
+SutureStage::SutureStage(World::Impl& w) : def_(w.scene.piercing.value_or(tissue::PiercingDef{})) {
+  for (std::size_t i = 0; i < w.tool_slots.size(); ++i)
+    if (w.tool_world->kind(w.tool_slots[i].id) == tools::ToolKind::kNeedle) needle_slot_.push_back(static_cast<int>(i));
+  piercing_ = tissue::makePiercingState(static_cast<int>(needle_slot_.size()));
+  shaft_W_.resize(needle_slot_.size());
+  views_.resize(needle_slot_.size());
+  refreshNeedles(w);
+  if (w.scene.suture) {
+    thread_model_ = suture::makeModel(*w.scene.suture);
+    const std::vector<Vec3>& s = shaft_W_[0];
+    // The thread leaves the swage backwards, along the needle's tail tangent.
+    thread_ = suture::makeState(*thread_model_, s.front(), s[0] - s[1]);
+  }
+  out_.active = true;
+}
+
+void SutureStage::refreshNeedles(World::Impl& w) {
+  for (std::size_t k = 0; k < needle_slot_.size(); ++k) {
+    const World::Impl::ToolSlot& slot = w.tool_slots[needle_slot_[k]];
+    const tools::NeedleView nv = w.tool_world->needleView(slot.id);
+    std::vector<Vec3>& pts = shaft_W_[k];
+    pts.clear();
+    pts.push_back(nv.shaft.front().p_WA);
+    for (const collision::Capsule& c : nv.shaft) pts.push_back(c.p_WB);
+    tissue::ShaftView& v = views_[k];
+    v.tool_feature = needle_slot_[k];  // the engine gives each tool one contact feature: its slot index
+    v.points_W = pts;
+    v.p_WO = w.tool_world->pose(slot.id).p_WT;
+    v.v_W = w.tool_world->velocity_W(slot.id);
+    v.omega_W = w.tool_world->angularVelocity_W(slot.id);
+  }
+}
+
+void SutureStage::prepare(World::Impl& w) {
+  refreshNeedles(w);
+  tissue::dropContactsAtPunctures(def_, piercing_, w.state.x, views_, w.collision_out.contacts);
+}
+
+void SutureStage::load(World::Impl& w, double dt) {
+  // Holds are springs inside the implicit solve; the lagged mode has no springs.
+  std::vector<tissue::ContactSpring> holds;
+  std::vector<int> hold_feature;
+  tissue::applyShaftForces(def_, piercing_, w.state.x, w.state.v, views_, w.state.f_ext, holds, hold_feature);
+  if (w.implicitContact()) {
+    w.contact_springs.insert(w.contact_springs.end(), holds.begin(), holds.end());
+    w.spring_feature.insert(w.spring_feature.end(), hold_feature.begin(), hold_feature.end());
+  }
+
+  out_.thread_on_tissue_W.setZero();
+  out_.thread_on_needle_W.setZero();
+  if (thread_model_) {
+    input_.dt = dt;
+    input_.needle_point_W = shaft_W_[0].front();
+    input_.puncture_points_W.clear();
+    for (const suture::Puncture& p : thread_.punctures)
+      input_.puncture_points_W.push_back(tissue::puncturePoint(piercing_.punctures[tissue_of_thread_[p.id]], w.state.x));
+    suture::step(*thread_model_, thread_, input_, w.events);
+    const suture::TensionSolution& t = thread_.tension;
+    for (std::size_t c = 0; c < thread_.punctures.size(); ++c) {
+      const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[c].id]];
+      const Vec3& load = t.load_W[c + 1];
+      for (int k = 0; k < 3; ++k) w.state.f_ext.col(hole.nodes[k]) += hole.weights[k] * load;
+      out_.thread_on_tissue_W += load;
+    }
+    out_.thread_on_needle_W = suture::feedbackForce(thread_);
+  }
+  if (w.localized) w.localized->externalForces() = w.state.f_ext;
+}
+
+void SutureStage::handOver(World::Impl& w) {
+  const suture::SutureModel& m = *thread_model_;
+  for (auto it = pending_.begin(); it != pending_.end();) {
+    const int id = *it;
+    const Vec3 q = tissue::puncturePoint(piercing_.punctures[id], w.state.x);
+    // The new hole is the nearest to the needle. The thread behind it is taut up to the
+    // previous hole, so its arc is that hole's minus the chord; with no hole yet, it is
+    // the distance from the thread's needle node. Until the thread has been drawn far
+    // enough to reach the hole (s < 0) the handover waits.
+    double s = 0.0;
+    if (thread_.punctures.empty()) s = (q - thread_.x_W.col(0)).norm();
+    else s = thread_.punctures.front().s - (q - thread_.punctures.front().point_W).norm();
+    if (s < 0.0) break;
+    int thread_id = -1;
+    try {
+      thread_id = suture::addPuncture(m, thread_, q, s);
+    } catch (const InputError& error) {
+      // Holes closer together than the thread's minimum spacing cannot both carry it:
+      // this one stays a bare hole in the tissue, and the event says why.
+      Event e;
+      e.time = w.state.time;
+      e.kind = EventKind::kExit;
+      e.where = id;
+      e.point_W = q;
+      e.detail = std::string("puncture not threaded: ") + error.what();
+      w.events.push_back(std::move(e));
+      it = pending_.erase(it);
+      continue;
+    }
+    if (static_cast<int>(tissue_of_thread_.size()) <= thread_id) tissue_of_thread_.resize(thread_id + 1, -1);
+    tissue_of_thread_[thread_id] = id;
+    Event e;
+    e.time = w.state.time;
+    e.kind = EventKind::kConstraintHandover;
+    e.where = id;
+    e.point_W = q;
+    e.detail = "puncture " + std::to_string(id) + " handed from the needle to the thread at s = " +
+               std::to_string(s * 1e3) + " mm";
+    w.events.push_back(std::move(e));
+    it = pending_.erase(it);
+  }
+}
+
+void SutureStage::finish(World::Impl& w) {
+  tissue::updatePiercing(def_, w.model, w.mesh.triangles, piercing_, w.state.x, w.state.v, w.collision_out.contacts,
+                         views_, w.state.time, w.events);
+  if (thread_model_) {
+    pending_.insert(pending_.end(), piercing_.released_this_step.begin(), piercing_.released_this_step.end());
+    handOver(w);
+  }
+
+  // Feedback on needle 0, and the friction and thread pull as the tools' next loads
+  // (a dynamic needle feels them through its coupling; ContactForce holds the force on
+  // the tissue, the tool receives its negative).
+  Vec3 contacts_on_needle = Vec3::Zero();
+  for (std::size_t k = 0; k < needle_slot_.size(); ++k) {
+    World::Impl::ToolSlot& slot = w.tool_slots[needle_slot_[k]];
+    if (k == 0)
+      for (const tissue::ContactForce& c : slot.loads) contacts_on_needle -= c.force_W;
+    tissue::ContactForce friction;
+    friction.tool_feature = needle_slot_[k];
+    friction.force_W = -piercing_.friction_on_needle_W[k];
+    friction.point_W = shaft_W_[k].back();
+    if (friction.force_W.squaredNorm() > 0.0) slot.loads.push_back(friction);
+    if (k == 0 && thread_model_ && out_.thread_on_needle_W.squaredNorm() > 0.0) {
+      tissue::ContactForce pull;
+      pull.tool_feature = needle_slot_[0];
+      pull.force_W = -out_.thread_on_needle_W;
+      pull.point_W = shaft_W_[0].front();
+      slot.loads.push_back(pull);
+    }
+  }
+  out_.friction_on_needle_W = piercing_.friction_on_needle_W.empty() ? Vec3::Zero() : piercing_.friction_on_needle_W[0];
+  out_.feedback_W = contacts_on_needle + out_.friction_on_needle_W + out_.thread_on_needle_W;
+  out_.tip_tension = piercing_.tip_tension.empty() ? 0.0 : piercing_.tip_tension[0];
+  out_.tissue_punctures = static_cast<int>(piercing_.punctures.size());
+  out_.needle_punctures = 0;
+  for (const tissue::TissuePuncture& p : piercing_.punctures) out_.needle_punctures += p.needle >= 0;
+  if (thread_model_) {
+    out_.thread_arcs.clear();
+    for (const suture::Puncture& p : thread_.punctures) out_.thread_arcs.push_back(p.s);
+    out_.tensions = thread_.tension.tension;
+    out_.knot_seat_arc = thread_model_->knot_seat_arc;
+    out_.knot_seated = thread_.knot_seated;
+    out_.tension_residual = thread_.tension.residual;
+  }
+}
+
+SutureReadout SutureStage::readout() const {
+  SutureReadout r = out_;
+  if (thread_model_) {
+    suture::RenderData render;
+    suture::renderData(*thread_model_, thread_, render);
+    r.thread_W = std::move(render.polyline_W);
+  }
+  return r;
+}
+
+SutureReadout World::suture() const { return impl_->suture_stage ? impl_->suture_stage->readout() : SutureReadout{}; }
+
+}  // namespace sutura

@@ -1,0 +1,57 @@
+// Private to the engine: the suture stage (piercing, shaft friction, the thread)
+// wired into World::step. Built only when the scene has a "piercing" or "suture"
+// block. Order within a step (docs/suture.md, "Engine coupling"):
+//   prepare(): after collision. Needle centre lines at the end of the tools step;
+//              the needle's contacts at the punctures it holds are dropped.
+//   load():    after the contact response, before the solve. Shaft friction and
+//              transverse holds; the thread steps with the needle's tail and the
+//              holes at the tissue's start-of-step positions, and its loads go into
+//              f_ext at the punctures' barycentric points, so the implicit solve
+//              moves the puncture nodes under them (the thread is massless).
+//   finish():  after the solve. Piercing checks on the new positions; punctures the
+//              tail passed are handed to the thread; readouts and next step's tool loads.
+#pragma once
+
+#include <sutura/engine/world.hpp>
+#include <sutura/suture/thread.hpp>
+#include <sutura/tissue/piercing.hpp>
+
+#include <optional>
+#include <vector>
+
+namespace sutura {
+
+class SutureStage {
+ public:
+  static bool wanted(const SceneDef& scene) { return scene.piercing.has_value() || scene.suture.has_value(); }
+  // @pre the world's tools are built; the scene was validated (it has a needle).
+  explicit SutureStage(World::Impl& w);
+
+  void prepare(World::Impl& w);
+  void load(World::Impl& w, double dt);
+  void finish(World::Impl& w);
+
+  SutureReadout readout() const;
+
+ private:
+  void refreshNeedles(World::Impl& w);
+  void handOver(World::Impl& w);
+
+  tissue::PiercingDef def_;
+  tissue::PiercingState piercing_;
+  std::vector<int> needle_slot_;               // per needle: index into World::Impl::tool_slots
+  std::vector<std::vector<Vec3>> shaft_W_;     // per needle: centre line, tail to tip
+  std::vector<tissue::ShaftView> views_;
+
+  // The thread, on needle 0's tail.
+  std::optional<suture::SutureModel> thread_model_;
+  suture::SutureState thread_;
+  suture::SutureInput input_;
+  std::vector<int> tissue_of_thread_;  // thread puncture id -> tissue puncture id
+  std::vector<int> pending_;           // tissue punctures released by the tail, not yet threaded
+
+  SutureReadout out_;
+  std::vector<Event> scratch_events_;
+};
+
+}  // namespace sutura
