@@ -1,0 +1,231 @@
+// The end-to-end suture scene (assets/scenes/suture.json, Fig 8 and Fig 9): a curved
+// needle driven about its centre pierces two vessel ends, the thread follows through
+// the four punctures, the knot seats and pulling draws the ends together.
+#include <sutura/engine/world.hpp>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+namespace sutura {
+namespace {
+
+const std::string kScene = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture.json";
+
+struct Sample {
+  double t = 0.0;
+  double feedback = 0.0;     // |F| on the needle, N
+  double tip_tension = 0.0;  // N
+  double thread = 0.0;       // first span's tension, N
+  int punctures = 0, needle_punctures = 0, thread_punctures = 0;
+  bool knot_seated = false;
+  double gap = 0.0;  // m, along z between the bites on the two ends
+  Vec3 third_law = Vec3::Zero();  // thread on tissue + thread on needle
+  double residual = 0.0;
+};
+
+struct SceneRun {
+  std::vector<Sample> samples;
+  std::vector<Event> events;
+  double knot_margin = 1.0;  // m, smallest knot_seat_arc - arc of any thread puncture
+  bool arcs_ordered = true;
+};
+
+// The stitch's bite on each end: the vertices nearest where the needle's circle
+// crosses the walls (y = +-1.5 mm at z = 7 mm on A and z = 18 mm on B).
+int nearest(const Points3& x, const Vec3& p) {
+  int best = 0;
+  for (int i = 1; i < x.cols(); ++i)
+    if ((x.col(i) - p).squaredNorm() < (x.col(best) - p).squaredNorm()) best = i;
+  return best;
+}
+
+SceneRun runScene(double duration) {
+  SceneDef scene = loadSceneFile(kScene);
+  scene.duration = duration;
+  World world(scene);
+  SceneRun run;
+  const Points3& x0 = *world.renderData().positions;
+  const int a0 = nearest(x0, Vec3(0, 1.5e-3, 7e-3)), a1 = nearest(x0, Vec3(0, -1.5e-3, 7e-3));
+  const int b0 = nearest(x0, Vec3(0, 1.5e-3, 18e-3)), b1 = nearest(x0, Vec3(0, -1.5e-3, 18e-3));
+  const auto steps = static_cast<int>(std::llround(duration / scene.time_step));
+  for (int k = 0; k < steps; ++k) {
+    EXPECT_TRUE(world.step()) << "halted at step " << k;
+    const SutureReadout r = world.suture();
+    Sample s;
+    s.t = world.time();
+    s.feedback = r.feedback_W.norm();
+    s.tip_tension = r.tip_tension;
+    s.thread = r.thread_on_needle_W.norm();
+    s.punctures = r.tissue_punctures;
+    s.needle_punctures = r.needle_punctures;
+    s.thread_punctures = static_cast<int>(r.thread_arcs.size());
+    s.knot_seated = r.knot_seated;
+    const Points3& x = *world.renderData().positions;
+    s.gap = 0.5 * (x(2, b0) + x(2, b1) - x(2, a0) - x(2, a1));
+    s.third_law = r.thread_on_tissue_W + r.thread_on_needle_W;
+    s.residual = r.tension_residual;
+    run.samples.push_back(s);
+    for (double arc : r.thread_arcs) run.knot_margin = std::min(run.knot_margin, r.knot_seat_arc - arc);
+    run.arcs_ordered = run.arcs_ordered && std::is_sorted(r.thread_arcs.begin(), r.thread_arcs.end());
+    for (Event& e : world.takeEvents()) run.events.push_back(std::move(e));
+  }
+  return run;
+}
+
+const SceneRun& fullRun() {
+  static const SceneRun run = runScene(loadSceneFile(kScene).duration);
+  return run;
+}
+
+constexpr double kThreshold = 0.2;   // piercing.threshold in the scene, N
+constexpr double kSliding = 0.05;    // suture.sliding_threshold, N
+
+std::vector<int> piercingSteps(const SceneRun& run) {
+  std::vector<int> k;
+  for (std::size_t i = 1; i < run.samples.size(); ++i)
+    if (run.samples[i].punctures > run.samples[i - 1].punctures) k.push_back(static_cast<int>(i));
+  return k;
+}
+
+int count(const SceneRun& run, EventKind kind) {
+  return static_cast<int>(std::count_if(run.events.begin(), run.events.end(), [&](const Event& e) { return e.kind == kind; }));
+}
+
+// Four punctures (in and out of each closed end), each pierced once, each handed to the
+// thread once the tail passed it, and the knot seated.
+TEST(SutureScene, PiercesFourTimesHandsEachToTheThreadAndSeatsTheKnot) {
+  const SceneRun& run = fullRun();
+  EXPECT_EQ(count(run, EventKind::kPiercing), 4);
+  EXPECT_EQ(piercingSteps(run).size(), 4u);
+  EXPECT_EQ(count(run, EventKind::kExit), 4);
+  EXPECT_EQ(count(run, EventKind::kKnotSeated), 1);
+  int handed = 0;
+  for (const Event& e : run.events)
+    handed += e.kind == EventKind::kConstraintHandover && e.detail.find("from the needle to the thread") != std::string::npos;
+  EXPECT_EQ(handed, 4);
+  EXPECT_EQ(run.samples.back().thread_punctures, 4);
+  EXPECT_EQ(run.samples.back().needle_punctures, 0);
+  EXPECT_TRUE(run.samples.back().knot_seated);
+}
+
+// Fig 9, first and second peaks: the tip's tension crosses the threshold on the step the
+// puncture appears, by no more than that step's increment. The first peak of the
+// feedback force (nothing else acts yet) equals it likewise.
+TEST(SutureScene, PeaksEqualThePiercingThresholdWithinOneStep) {
+  const SceneRun& run = fullRun();
+  const std::vector<int> k = piercingSteps(run);
+  ASSERT_EQ(k.size(), 4u);
+  for (int i : k) {
+    const Sample& at = run.samples[i];
+    const Sample& before = run.samples[i - 1];
+    EXPECT_GT(at.tip_tension, kThreshold) << "piercing " << i;
+    EXPECT_LE(before.tip_tension, kThreshold);
+    const double increment = at.tip_tension - before.tip_tension;
+    EXPECT_GT(increment, 0.0);
+    EXPECT_LE(at.tip_tension - kThreshold, increment) << "at t = " << at.t;
+  }
+  // The first piercing: the feedback is the contact force alone.
+  const Sample& peak = run.samples[k[0]];
+  const double df = peak.feedback - run.samples[k[0] - 1].feedback;
+  EXPECT_NEAR(peak.feedback, kThreshold, std::max(df, 0.0) + 0.01 * kThreshold);
+  for (int i = 0; i < k[0]; ++i) EXPECT_LE(run.samples[i].feedback, peak.feedback + 1e-12);
+  // Second end (the third puncture is B's first): its peak likewise.
+  EXPECT_GT(run.samples[k[2]].tip_tension, kThreshold);
+}
+
+// Fig 9, sliding: the thread's tension while it slides through one puncture holds at
+// the sliding threshold (within 10%), and at four thresholds through four.
+TEST(SutureScene, SlidingPlateauAtTheSlidingThreshold) {
+  const SceneRun& run = fullRun();
+  std::vector<double> one, four;
+  for (std::size_t i = 1; i < run.samples.size(); ++i) {
+    const Sample& s = run.samples[i];
+    if (s.knot_seated || s.thread <= 0.0) continue;
+    if (s.thread_punctures == 1 && run.samples[i - 1].thread_punctures == 1) one.push_back(s.thread);
+    if (s.thread_punctures == 4 && run.samples[i - 1].thread_punctures == 4) four.push_back(s.thread);
+  }
+  ASSERT_GT(one.size(), 20u);
+  ASSERT_GT(four.size(), 100u);
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  EXPECT_NEAR(median(one), kSliding, 0.1 * kSliding);
+  EXPECT_NEAR(median(four), 4 * kSliding, 0.1 * 4 * kSliding);
+}
+
+// Fig 9, the end: once the knot is seated, pulling raises the force monotonically and
+// the ends' gap closes monotonically.
+TEST(SutureScene, FinalRiseIsMonotoneAsTheEndsClose) {
+  const SceneRun& run = fullRun();
+  std::size_t seat = 0;
+  while (seat < run.samples.size() && !run.samples[seat].knot_seated) ++seat;
+  ASSERT_LT(seat + 100, run.samples.size());
+  for (std::size_t i = seat + 2; i < run.samples.size(); ++i) {
+    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
+  }
+  // The gap closes in 10 ms windows; step to step the pull's 2 mN increments leave a
+  // ripple of a few 0.01 um, which the window spans.
+  for (std::size_t i = seat + 12; i < run.samples.size(); i += 10)
+    EXPECT_LT(run.samples[i].gap, run.samples[i - 10].gap) << "t = " << run.samples[i].t;
+  // The seating step itself is a transient (the knot's bearing replaces the grips).
+  EXPECT_GT(run.samples.back().feedback, run.samples[seat + 2].feedback + 0.1);
+  EXPECT_LT(run.samples.back().gap, run.samples[seat + 2].gap - 2e-6);
+}
+
+// Newton's third law between thread and tissue: the massless thread's loads on the
+// tissue and on the needle cancel, up to Algorithm 1's own reported imbalance.
+TEST(SutureScene, ThreadLoadsOnTissueAndNeedleCancel) {
+  const SceneRun& run = fullRun();
+  double worst = 0.0;
+  for (const Sample& s : run.samples) {
+    EXPECT_LE(s.third_law.norm(), 2.0 * s.residual + 1e-9) << "t = " << s.t;
+    worst = std::max(worst, s.third_law.norm());
+  }
+  EXPECT_LT(worst, 1e-3);
+}
+
+// The knot never passes a puncture, and the punctures stay in arc order.
+TEST(SutureScene, KnotNeverPassesAPuncture) {
+  const SceneRun& run = fullRun();
+  EXPECT_GE(run.knot_margin, 0.0);
+  EXPECT_TRUE(run.arcs_ordered);
+}
+
+// Bad suture input names the field; a scene without the blocks builds no suture stage.
+TEST(SutureScene, BadInputNamesTheField) {
+  const std::string needle =
+      R"("tools": [{"kind": "needle", "keyframes": [{"time": 0, "position": [0, 0.01, 0.03]}]}])";
+  auto where = [&](const std::string& extra, const std::string& tools) {
+    try {
+      parseScene("{\"tissue\": {}, " + tools + extra + "}");
+    } catch (const InputError& e) {
+      return e.where();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(where(R"(, "piercing": {"threshold": -0.1})", needle), "/piercing/threshold");
+  EXPECT_EQ(where(R"(, "piercing": {"friction_speed": 0})", needle), "/piercing/friction_speed");
+  EXPECT_EQ(where(R"(, "suture": {"link_count": 0})", needle), "/suture/link_count");
+  EXPECT_EQ(where(R"(, "suture": {"knot_size": 1.0})", needle), "/suture/knot_size");
+  EXPECT_EQ(where(R"(, "suture": {"sliding_thresold": 1.0})", needle), "/suture/sliding_thresold");
+  EXPECT_EQ(where(R"("suture": {})", ""), "/suture");
+  EXPECT_EQ(where(R"(, "suture": {})", needle), "accepted");
+  // A needle path that never meets tissue: the stage runs and nothing is pierced.
+  SceneDef scene = parseScene("{\"tissue\": {\"mesh\": {\"vessel\": {\"rings\": 6, \"length\": 0.01}}}, " + needle +
+                              R"(, "suture": {}, "duration": 0.01})");
+  World world(scene);
+  for (int k = 0; k < 10; ++k) ASSERT_TRUE(world.step());
+  EXPECT_TRUE(world.suture().active);
+  EXPECT_EQ(world.suture().tissue_punctures, 0);
+  EXPECT_TRUE(world.suture().thread_W.allFinite());
+  SceneDef plain = parseScene("{\"tissue\": {\"mesh\": {\"vessel\": {\"rings\": 6, \"length\": 0.01}}}, " + needle + "}");
+  EXPECT_FALSE(World(plain).suture().active);
+}
+
+}  // namespace
+}  // namespace sutura
