@@ -375,6 +375,23 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     const std::string field = e.where().substr(e.where().find('.') + 1);
     throw InputError(root.field("contact").field(field).str(), messageOf(e));
   }
+  if (scene.cutting) {
+    const FieldPath c = root.field("cutting");
+    try {
+      tissue::validate(*scene.cutting, "cutting");
+    } catch (const InputError& e) {
+      const std::string field = e.where().substr(e.where().find_last_of(".:") + 1);
+      throw InputError(c.field(field).str(), messageOf(e));
+    }
+    if (scene.tissue.model != ModelKind::kSurface)
+      throw InputError(c.str(), "cutting needs the \"surface\" tissue model (lr and hybrid bodies are not cut yet)");
+    int scalpels = 0;
+    for (const ToolDef& t : scene.tools) scalpels += t.kind == tools::ToolKind::kScalpel;
+    if (scalpels != 1) throw InputError(c.str(), "cutting needs exactly one scalpel in /tools, found " + std::to_string(scalpels));
+    if (scene.contact.mode != tissue::ContactMode::kImplicit)
+      throw InputError(root.field("contact").field("mode").str(),
+                       "cutting needs \"implicit\" contact: the lips against the blade's faces are stiff springs");
+  }
   // --- suture stage (piercing, thread)
   if (scene.piercing || scene.suture) {
     int needles = 0;
@@ -825,6 +842,18 @@ void readContact(const json& j, const std::string& where, tissue::ContactRespons
   optional(j, where, "damping", d.damping, numberIn("N s/m"));
 }
 
+void readCutting(const json& j, const std::string& where, tissue::CuttingDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"fracture_threshold", "friction", "friction_speed", "fracture_sheet_height",
+                               "min_angle_deg", "min_area_fraction"});
+  optional(j, where, "fracture_threshold", d.fracture_threshold, numberIn("N"));
+  optional(j, where, "friction", d.friction, numberIn("N"));
+  optional(j, where, "friction_speed", d.friction_speed, numberIn("m/s"));
+  optional(j, where, "fracture_sheet_height", d.fracture_sheet_height, numberIn("m"));
+  optional(j, where, "min_angle_deg", d.incision.min_angle_deg, numberIn("deg"));
+  optional(j, where, "min_area_fraction", d.incision.min_area_fraction, numberIn(""));
+}
+
 void readPiercing(const json& j, const std::string& where, tissue::PiercingDef& d) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"threshold", "friction", "friction_speed", "hole_radius", "snap_distance", "hold_stiffness"});
@@ -867,7 +896,7 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   scene.base_dir = base_dir;
   Reader::requireObject(j, "");
   Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs", "tools", "contact",
-                            "piercing", "suture"});
+                            "cutting", "piercing", "suture"});
   optional(j, "", "name", scene.name, [](const json& v, const std::string& w) { return Reader::string(v, w); });
   const json* tissue = Reader::find(j, "tissue");
   if (!tissue) throw InputError("/tissue", "missing required field \"tissue\"");
@@ -885,6 +914,7 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   }
   if (const json* contact = Reader::find(j, "contact")) readContact(*contact, "/contact", scene.contact);
   if (const json* outputs = Reader::find(j, "outputs")) readOutputs(*outputs, "/outputs", scene.outputs);
+  if (const json* cutting = Reader::find(j, "cutting")) readCutting(*cutting, "/cutting", scene.cutting.emplace());
   if (const json* piercing = Reader::find(j, "piercing")) readPiercing(*piercing, "/piercing", scene.piercing.emplace());
   if (const json* suture = Reader::find(j, "suture")) readSuture(*suture, "/suture", scene.suture.emplace());
   return scene;

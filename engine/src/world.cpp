@@ -37,8 +37,10 @@ bool World::step(double dt) {
     w.collide();
     w.profile.stages.push_back({"collision", microsecondsSince(stage_start)});
     stage_start = Clock::now();
+    if (w.cutting) w.cutting->prepare(w);
     if (w.suture_stage) w.suture_stage->prepare(w);  // suture stage: needle contacts at its holes
     w.respond();
+    if (w.cutting) w.cutting->friction(w);
     w.profile.stages.push_back({"contact", microsecondsSince(stage_start)});
   }
 
@@ -55,6 +57,11 @@ bool World::step(double dt) {
     stage_start = Clock::now();
     w.suture_stage->finish(w);
     w.profile.stages.push_back({"piercing", microsecondsSince(stage_start)});
+  }
+  if (report.stable && w.cutting) {
+    stage_start = Clock::now();
+    w.cutting->finish(w);
+    w.profile.stages.push_back({"cut", microsecondsSince(stage_start)});
   }
 
   const double t_end = w.state.time + (report.stable ? 0.0 : dt);

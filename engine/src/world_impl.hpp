@@ -11,6 +11,7 @@
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/surface_model.hpp>
 
+#include "cutting_stage.hpp"
 #include "suture_stage.hpp"
 
 #include <chrono>
@@ -123,6 +124,8 @@ using namespace world_detail;
 struct World::Impl {
   SceneDef scene;
   tissue::TriangleMesh mesh;
+  // Of `model` (declared first: buildModel fills it): the constants a cut re-makes springs with.
+  tissue::MaterialMapping mapping;
   tissue::MassSpringModel model;
   tissue::MassSpringState state;
   tissue::Integrator integrator;
@@ -141,8 +144,9 @@ struct World::Impl {
     return mesh;
   }
 
-  static tissue::MassSpringModel buildModel(const SceneDef& scene, const tissue::TriangleMesh& mesh) {
-    return tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity);
+  static tissue::MassSpringModel buildModel(const SceneDef& scene, const tissue::TriangleMesh& mesh,
+                                            tissue::MaterialMapping* mapping) {
+    return tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity, mapping);
   }
 
   // LR and hybrid scenes simulate through a LocalizedBody; the surface model
@@ -301,14 +305,16 @@ struct World::Impl {
   explicit Impl(const SceneDef& def)
       : scene((validate(def), def)),
         mesh(loadMesh(scene)),
-        model(buildModel(scene, mesh)),
+        model(buildModel(scene, mesh, &mapping)),
         state(tissue::makeState(model)),
         integrator(model, scene.tissue.integrator),
         loads(resolveLoads(scene, mesh, model.pinned)) {
     buildLocalized();
     buildTools();
+    if (scene.cutting) cutting.emplace(CuttingStage::make(*this));
     if (SutureStage::wanted(scene)) suture_stage.emplace(*this);
   }
+  std::optional<CuttingStage> cutting;
   std::optional<SutureStage> suture_stage;  // scenes with a piercing or suture block
 
   void applyLoads(double t) {

@@ -297,8 +297,8 @@ TEST(Piercing, ShaftFrictionAndHold) {
     // At each node by the puncture's weights.
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(f(1, p.nodes[k]), -expected * p.weights[k], 1e-15);
 
-    ASSERT_EQ(holds.size(), 4u);
-    EXPECT_EQ(feature, std::vector<int>(4, 7));
+    ASSERT_EQ(holds.size(), 2u);
+    EXPECT_EQ(feature, std::vector<int>(2, 7));
     // Displace the tissue sideways and along the shaft: only the sideways part is pulled back.
     Points3 x = patch.state.x;
     const Vec3 shift(0.1e-3, 0.2e-3, -0.05e-3);

@@ -80,8 +80,10 @@ ContactResponse springForces(std::span<const ContactSpring> springs, std::span<c
   ContactResponse out;
   for (std::size_t k = 0; k < springs.size(); ++k) {
     const ContactSpring& sp = springs[k];
+    // What the solve applied (the active set is frozen for the step), so the
+    // readout balances the tissue exactly; a contact separating within the
+    // step may read slightly negative.
     const double magnitude = sp.force(x);
-    if (magnitude == 0.0) continue;
     ContactForce cf;
     cf.contact = static_cast<int>(k);
     cf.tool_feature = tool_feature[k];

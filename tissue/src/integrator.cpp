@@ -61,7 +61,6 @@ void validateContacts(const MassSpringModel& model, std::span<const ContactSprin
 void addContactForces(std::span<const ContactSpring> contacts, const Points3& x, Points3& f) {
   for (const ContactSpring& c : contacts) {
     const double magnitude = c.force(x);
-    if (magnitude == 0.0) continue;
     for (int j = 0; j < 3; ++j) f.col(c.nodes[j]) -= (magnitude * c.weights[j]) * c.normal_W;
   }
 }
@@ -72,7 +71,8 @@ void addContactForces(std::span<const ContactSpring> contacts, const Points3& x,
 void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, const Points3& x,
                          double scale, Eigen::SparseMatrix<double>& A) {
   for (const ContactSpring& c : contacts) {
-    if (!(c.gap(x) > 0.0) || c.stiffness == 0.0) continue;
+    (void)x;
+    if (c.stiffness == 0.0) continue;
     const Mat3 nn = (scale * c.stiffness) * (c.normal_W * c.normal_W.transpose());
     for (int a = 0; a < 3; ++a) {
       const int i = c.nodes[a];
@@ -135,7 +135,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
   const int n = model.nodeCount();
   const double h = dt / def_.substeps;
   double contact_load = 0.0;
-  for (const ContactSpring& c : contacts) contact_load += c.force(state.x);
+  for (const ContactSpring& c : contacts) contact_load += std::abs(c.force(state.x));
   const double scale = std::max(loadScale(model, state.f_ext), contact_load);
 
   for (int sub = 0; sub < def_.substeps; ++sub) {

@@ -126,18 +126,16 @@ void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points
     Vec3 axes[2];
     transverseAxes(t, axes[0], axes[1]);
     for (const Vec3& a : axes) {
-      for (double sign : {1.0, -1.0}) {
-        // gap = n . (p - q): a pair with opposite normals is one linear spring
-        // pulling the hole onto the shaft along a.
-        ContactSpring s;
-        s.nodes = p.nodes;
-        s.weights = p.weights;
-        s.normal_W = sign * a;
-        s.offset = -s.normal_W.dot(q.point_W);
-        s.stiffness = def.hold_stiffness;
-        holds.push_back(s);
-        hold_feature.push_back(n.tool_feature);
-      }
+      // gap = a . (p - q): a contact spring is two-sided within its step
+      // (integrator.hpp), so one per axis pulls the hole onto the shaft along a.
+      ContactSpring s;
+      s.nodes = p.nodes;
+      s.weights = p.weights;
+      s.normal_W = a;
+      s.offset = -s.normal_W.dot(q.point_W);
+      s.stiffness = def.hold_stiffness;
+      holds.push_back(s);
+      hold_feature.push_back(n.tool_feature);
     }
   }
 }

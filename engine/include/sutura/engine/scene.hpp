@@ -5,6 +5,7 @@
 
 #include <sutura/tissue/centerline.hpp>
 #include <sutura/tissue/contact_response.hpp>
+#include <sutura/tissue/cutting.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/material.hpp>
@@ -101,6 +102,9 @@ struct SceneDef {
   // CollisionWorld, and steps exactly as before tools existed.
   std::vector<ToolDef> tools;
   tissue::ContactResponseDef contact;  // penalty response of tool contacts (used only with tools)
+  // Cutting by the scene's scalpel (force phases and node snapping,
+  // docs/cutting.md). Absent: scalpels only press, nothing is ever cut.
+  std::optional<tissue::CuttingDef> cutting;
   // Suture (docs/suture.md). `piercing`: needle tips pierce at the surface-tension
   // threshold and slide through their punctures with friction (absent: needles
   // only press). `suture`: a thread on the first needle's tail takes the punctures

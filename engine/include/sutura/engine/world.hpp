@@ -47,6 +47,12 @@ struct ForceReadout {
   // summed): the previous step's tissue reaction, as the tools consume it lagged.
   Vec3 tool_device_force_W = Vec3::Zero();
   int contacts = 0;  // contacts that pushed this step
+  // Cutting scenes (zero otherwise): the friction part of tool_force_W (the rest
+  // is the contacts' elastic push), the surface tension T of the blade's
+  // interaction (N, while it presses), and the interaction's phase.
+  Vec3 tool_friction_force_W = Vec3::Zero();
+  double surface_tension = 0.0;
+  tissue::CutPhase cut_phase = tissue::CutPhase::kNone;
 };
 
 // Suture scenes (scene blocks "piercing" / "suture"; empty otherwise): the needle's

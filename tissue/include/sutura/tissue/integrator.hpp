@@ -45,12 +45,16 @@ struct StepReport {
   std::string failure;       // why `stable` or `converged` is false
 };
 
-// A penalty contact in implicit form: a one-sided spring along a fixed normal on
-// a triangle point, active for one step. Gap g(x) = normal_W . (sum_j w_j x_j) +
-// offset (m; > 0 penetrating); the tissue receives -stiffness max(g, 0) normal_W,
-// spread over the nodes with the weights w. The solve sees its stiffness, so a
-// stiff contact stays stable at the frame step (a lagged one chatters once
-// stiffness exceeds the wall's local stiffness: docs/contact.md).
+// A penalty contact in implicit form: a spring along a fixed normal on a
+// triangle point, for one step. Gap g(x) = normal_W . (sum_j w_j x_j) + offset
+// (m; > 0 penetrating); the tissue receives -stiffness g normal_W, spread over
+// the nodes with the weights w. The active set is frozen for the step (the
+// caller passes the contacts that push at its start): a clamp at g = 0 inside
+// the Newton solve toggled contacts between iterations and cost ~12
+// factorisations a step, and a contact that separates within the step pulls
+// at most one step before collision drops it. The solve sees its stiffness,
+// so a stiff contact stays stable at the frame step (a lagged one chatters
+// once stiffness exceeds the wall's local stiffness: docs/contact.md).
 struct ContactSpring {
   std::array<int, 3> nodes{-1, -1, -1};
   std::array<double, 3> weights{0.0, 0.0, 0.0};
@@ -61,7 +65,7 @@ struct ContactSpring {
     return normal_W.dot(weights[0] * x.col(nodes[0]) + weights[1] * x.col(nodes[1]) + weights[2] * x.col(nodes[2])) +
            offset;
   }
-  double force(const Points3& x) const { return stiffness * std::max(0.0, gap(x)); }  // N, magnitude
+  double force(const Points3& x) const { return stiffness * gap(x); }  // N, along -normal_W on the tissue
 };
 
 // Advances a mass-spring state by dt in `substeps` equal substeps. Holds the
