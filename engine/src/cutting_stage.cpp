@@ -29,7 +29,8 @@ tissue::BladeInput bladeInput(const tools::ScalpelView& view, double dt) {
 CuttingStage CuttingStage::make(World::Impl& w) {
   CuttingStage stage{tissue::Cutter(w.mesh, w.model, tissue::springConstants(w.scene.tissue.material, w.mapping),
                                     *w.scene.cutting),
-                     -1, tissue::BladeInput{}, tissue::CutStep{}, 0.0, 0.0};
+                     -1, tissue::BladeInput{}, tissue::CutStep{}, CutReadout{}};
+  stage.readout.active = true;
   for (std::size_t i = 0; i < w.scene.tools.size(); ++i) {
     if (w.scene.tools[i].kind == tools::ToolKind::kScalpel) stage.slot = static_cast<int>(i);
   }
@@ -70,17 +71,27 @@ void CuttingStage::finish(World::Impl& w) {
   w.tool_readout.tool_friction_force_W = -last.friction_on_tissue_W;
   w.tool_readout.surface_tension = last.surface_tension;
   w.tool_readout.cut_phase = last.phase;
+  readout.phase = last.phase;
+  readout.surface_tension = last.surface_tension;
+  readout.fractures = cutter.fractures();
+  readout.edited_this_step = last.edit.has_value();
   if (!last.edit) return;
   // Everything else holding vertex ids follows the edit.
   const tissue::IncisionResult& edit = *last.edit;
   auto t0 = Clock::now();
   w.collision_world->applyRemap(edit.remap, w.state.x, w.mesh.triangles);
-  collision_remap_us = microsecondsSince(t0);
+  readout.collision_remap_us = microsecondsSince(t0);
   t0 = Clock::now();
   // The sparsity pattern changed with the split: a new integrator (pattern,
   // ordering; its factorisation is made on its first step).
   w.integrator = tissue::Integrator(w.model, w.scene.tissue.integrator);
-  solver_rebuild_us = microsecondsSince(t0);
+  readout.solver_rebuild_us = microsecondsSince(t0);
+  ++readout.edits;
+  readout.components = edit.component_count;
+  readout.edit_us = last.edit_us;
+  readout.min_angle_deg = edit.min_angle_deg;
+  readout.min_area_fraction = edit.min_area_fraction;
+  readout.snap_energy_delta = edit.snap_energy_delta;
   const int n = w.model.nodeCount();
   w.f_contact = Points3::Zero(3, n);
   w.contact_springs.clear();

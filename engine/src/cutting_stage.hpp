@@ -15,8 +15,7 @@ struct CuttingStage {
   int slot = -1;  // the scalpel's index in World::Impl::tool_slots
   tissue::BladeInput blade;
   tissue::CutStep last;
-  double solver_rebuild_us = 0.0;  // last edit: integrator pattern rebuild
-  double collision_remap_us = 0.0;  // last edit: CollisionWorld::applyRemap
+  CutReadout readout;
 
   static CuttingStage make(World::Impl& w);
   // After collision, before the contact response.

@@ -47,13 +47,17 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
   std::FILE* trace = nullptr;
   const bool tools = !scene.tools.empty();
   const bool suture = scene.piercing || scene.suture;
+  const bool cutting = scene.cutting.has_value();
   if (scene.outputs.trace) {
     trace = std::fopen(summary.trace_path.c_str(), "w");
     if (!trace) throw InputError(summary.trace_path, "cannot open for writing");
-    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s%s,wall_step_us\n",
+    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s%s%s,wall_step_us\n",
                  tools ? ",tool_force_x_N,tool_force_y_N,tool_force_z_N,tool_torque_x_Nm,tool_torque_y_Nm,tool_torque_z_Nm"
                        : "",
-                 suture ? ",feedback_x_N,feedback_y_N,feedback_z_N,tip_tension_N,thread_tension_N,punctures" : "");
+                 suture ? ",feedback_x_N,feedback_y_N,feedback_z_N,tip_tension_N,thread_tension_N,punctures" : "",
+                 cutting ? ",tool_elastic_x_N,tool_elastic_y_N,tool_elastic_z_N,tool_friction_x_N,tool_friction_y_N,"
+                           "tool_friction_z_N,surface_tension_N,cut_phase,components"
+                         : "");
   }
 
   // Round, not truncate: duration / time_step is rarely an exact binary fraction.
@@ -63,10 +67,43 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
   std::map<std::string, std::vector<double>> stage_us;
   const auto wall_start = std::chrono::steady_clock::now();
   auto last_report = wall_start;
+  // Cut scenes: OBJ snapshots at the cut's events (docs/cutting.md).
+  const bool snapshots = cutting && scene.outputs.snapshots;
+  Points3 previous_positions;
+  std::vector<Triangle> previous_triangles;
+  double fracture_time = -1.0;
+  bool mid_written = false, complete_written = false;
+  auto snapshot = [&](const std::string& name, const Points3& x, const std::vector<Triangle>& t) {
+    const std::string path = (fs::path(options.out_dir) / name).string();
+    tissue::saveObj(path, x, t);
+    summary.snapshot_paths.push_back(path);
+  };
   for (std::int64_t k = 0; k < total_steps; ++k) {
+    if (snapshots && fracture_time < 0) {
+      const RenderData r = world.renderData();
+      previous_positions = *r.positions;
+      previous_triangles = *r.triangles;
+    }
     if (!world.step()) {
       summary.halted = true;
       break;
+    }
+    if (snapshots) {
+      const CutReadout c = world.cutting();
+      const RenderData r = world.renderData();
+      if (fracture_time < 0 && c.fractures > 0) {
+        fracture_time = world.time();
+        snapshot("before_fracture.obj", previous_positions, previous_triangles);
+        snapshot("after_fracture.obj", *r.positions, *r.triangles);
+      }
+      if (fracture_time >= 0 && !mid_written && world.time() >= fracture_time + 0.05 - 1e-12) {
+        mid_written = true;
+        snapshot("mid_cut.obj", *r.positions, *r.triangles);
+      }
+      if (!complete_written && c.components >= 2) {
+        complete_written = true;
+        snapshot("complete.obj", *r.positions, *r.triangles);
+      }
     }
     const Profile& profile = world.lastProfile();
     step_us.push_back(profile.total_us);
@@ -85,6 +122,13 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
         const SutureReadout r = world.suture();
         std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%d", r.feedback_W.x(), r.feedback_W.y(), r.feedback_W.z(),
                      r.tip_tension, r.thread_on_needle_W.norm(), r.tissue_punctures);
+      }
+      if (cutting) {
+        const CutReadout c = world.cutting();
+        const Vec3& fr = forces.tool_friction_force_W;
+        const Vec3 el = forces.tool_force_W - fr;
+        std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%s,%d", el.x(), el.y(), el.z(), fr.x(), fr.y(),
+                     fr.z(), c.surface_tension, tissue::toString(c.phase), c.components);
       }
       std::fprintf(trace, ",%.3f\n", profile.total_us);
     }

@@ -414,6 +414,20 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     }
   }
   // --- end suture stage
+  if (scene.tissue_contact) {  // --- tissue-tissue contact
+    const FieldPath tc = root.field("tissue_contact");
+    const double k = scene.tissue_contact->stiffness;
+    if (!std::isfinite(k) || !(k > 0.0)) throw InputError(tc.field("stiffness").str(), "must be finite and > 0 N/m, got " + std::to_string(k));
+    try {
+      collision::validate(scene.tissue_contact->proximity);
+    } catch (const InputError& e) {
+      throw InputError(tc.field(e.where().substr(e.where().find("::") + 2)).str(), messageOf(e));
+    }
+    if (scene.tissue.model != ModelKind::kSurface)
+      throw InputError(tc.str(), "tissue_contact needs the \"surface\" tissue model (lr and hybrid solves take no contact springs)");
+    if (scene.tissue.integrator.kind == tissue::IntegratorKind::kSymplecticEuler)
+      throw InputError(tc.str(), "tissue_contact needs an implicit integrator, not symplectic_euler (its springs are in the solve)");
+  }
   if (scene.contact.mode == tissue::ContactMode::kImplicit && scene.tissue.model != ModelKind::kSurface)
     throw InputError(root.field("contact").field("mode").str(),
                      "\"implicit\" contact needs the \"surface\" tissue model; lr and hybrid take \"lagged\"");
@@ -883,12 +897,23 @@ void readSuture(const json& j, const std::string& where, suture::SutureDef& d) {
   optional(j, where, "max_sliding_speed", d.max_sliding_speed, numberIn("m/s"));
 }
 
+void readTissueContact(const json& j, const std::string& where, TissueContactDef& d) {
+  Reader::requireObject(j, where);
+  Reader::checkKeys(j, where, {"stiffness", "margin", "max_depth", "same_component", "exclusion_rings"});
+  optional(j, where, "stiffness", d.stiffness, numberIn("N/m"));
+  optional(j, where, "margin", d.proximity.margin, numberIn("m"));
+  optional(j, where, "max_depth", d.proximity.max_depth, numberIn("m"));
+  optional(j, where, "same_component", d.proximity.same_component, kBool);
+  optional(j, where, "exclusion_rings", d.proximity.exclusion_rings, kInt);
+}
+
 void readOutputs(const json& j, const std::string& where, OutputDef& outputs) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"trace", "summary", "final_mesh"});
+  Reader::checkKeys(j, where, {"trace", "summary", "final_mesh", "snapshots"});
   optional(j, where, "trace", outputs.trace, kBool);
   optional(j, where, "summary", outputs.summary, kBool);
   optional(j, where, "final_mesh", outputs.final_mesh, kBool);
+  optional(j, where, "snapshots", outputs.snapshots, kBool);
 }
 
 SceneDef readScene(const json& j, const std::string& base_dir) {
@@ -896,7 +921,7 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   scene.base_dir = base_dir;
   Reader::requireObject(j, "");
   Reader::checkKeys(j, "", {"name", "tissue", "time_step", "duration", "gravity", "loads", "outputs", "tools", "contact",
-                            "cutting", "piercing", "suture"});
+                            "cutting", "piercing", "suture", "tissue_contact"});
   optional(j, "", "name", scene.name, [](const json& v, const std::string& w) { return Reader::string(v, w); });
   const json* tissue = Reader::find(j, "tissue");
   if (!tissue) throw InputError("/tissue", "missing required field \"tissue\"");
@@ -917,6 +942,8 @@ SceneDef readScene(const json& j, const std::string& base_dir) {
   if (const json* cutting = Reader::find(j, "cutting")) readCutting(*cutting, "/cutting", scene.cutting.emplace());
   if (const json* piercing = Reader::find(j, "piercing")) readPiercing(*piercing, "/piercing", scene.piercing.emplace());
   if (const json* suture = Reader::find(j, "suture")) readSuture(*suture, "/suture", scene.suture.emplace());
+  if (const json* tc = Reader::find(j, "tissue_contact"))
+    readTissueContact(*tc, "/tissue_contact", scene.tissue_contact.emplace());
   return scene;
 }
 

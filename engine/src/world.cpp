@@ -49,8 +49,14 @@ bool World::step(double dt) {
     w.suture_stage->load(w, dt);
     w.profile.stages.push_back({"suture", microsecondsSince(stage_start)});
   }
+  if (w.tissue_contact) {  // tissue-tissue contact: its springs join the solve
+    stage_start = Clock::now();
+    w.tissue_contact->add(w, dt);
+    w.profile.stages.push_back({"tissue_contact", microsecondsSince(stage_start)});
+  }
   stage_start = Clock::now();
   const tissue::StepReport report = w.solve(dt);
+  if (w.tissue_contact) w.tissue_contact->finish(w, report.stable);  // takes its springs back out
   if (report.stable) w.readContactForces();
   w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
   if (report.stable && w.suture_stage) {  // suture stage: piercing, handover, readouts
@@ -132,6 +138,9 @@ double World::elasticEnergy() const {
 double World::maxDisplacement() const {
   return (impl_->state.x - impl_->model.rest_positions).colwise().norm().maxCoeff();
 }
+CutReadout World::cutting() const { return impl_->cutting ? impl_->cutting->readout : CutReadout{}; }
+double World::totalMass() const { return impl_->model.totalMass(); }
+
 int World::vertexCount() const { return impl_->model.nodeCount(); }
 
 std::vector<Event> World::takeEvents() {

@@ -3,6 +3,7 @@
 // the default documented there.
 #pragma once
 
+#include <sutura/collision/tissue_contact.hpp>
 #include <sutura/tissue/centerline.hpp>
 #include <sutura/tissue/contact_response.hpp>
 #include <sutura/tissue/cutting.hpp>
@@ -89,6 +90,15 @@ struct OutputDef {
   bool trace = true;       // trace.csv
   bool summary = true;     // summary.json
   bool final_mesh = true;  // final.obj
+  bool snapshots = true;   // cut scenes: OBJ snapshots at the cut's events (runner.hpp)
+};
+
+// Tissue-tissue contact (docs/contact.md, "Tissue-tissue contact"): a vertex of one
+// part of the surface against a triangle of another, a penalty spring along the
+// triangle's normal inside the implicit solve, equal and opposite on both sides.
+struct TissueContactDef {
+  double stiffness = 500.0;  // N/m per vertex contact
+  collision::TissueProximityDef proximity;
 };
 
 struct SceneDef {
@@ -112,6 +122,8 @@ struct SceneDef {
   // block is absent). Neither: no suture stage is built.
   std::optional<tissue::PiercingDef> piercing;
   std::optional<suture::SutureDef> suture;
+  // Absent: tissue parts pass through each other (no tissue-tissue contact).
+  std::optional<TissueContactDef> tissue_contact;
   OutputDef outputs;
   std::string base_dir;  // where relative asset paths resolve (the scene file's folder)
 };

@@ -57,6 +57,23 @@ struct ForceReadout {
 
 // Suture scenes (scene blocks "piercing" / "suture"; empty otherwise): the needle's
 // force feedback and the thread after the last step. World frame, SI units.
+// Cutting scenes: the blade's interaction and the state of the cut.
+struct CutReadout {
+  bool active = false;  // the scene has a cutting stage
+  tissue::CutPhase phase = tissue::CutPhase::kNone;
+  double surface_tension = 0.0;  // N, T of this step (surface-tension phase), else 0
+  int fractures = 0;             // incision starts so far
+  int components = 1;            // connected pieces of the tissue surface
+  int edits = 0;                 // topology edits so far
+  bool edited_this_step = false;
+  // The last edit: its own time (snap, split, springs), and what the world spent
+  // following it (CollisionWorld::applyRemap, the integrator's new pattern).
+  double edit_us = 0.0, collision_remap_us = 0.0, solver_rebuild_us = 0.0;
+  double min_angle_deg = 0.0;      // of the triangles the last edit touched (cap apexes excluded)
+  double min_area_fraction = 0.0;  // idem, of the mean area
+  double snap_energy_delta = 0.0;  // J, elastic energy the last edit's snaps added
+};
+
 struct SutureReadout {
   bool active = false;  // the scene has a suture stage
   // What a haptic device renders: the needle's contacts (tool_force_W), the holes'
@@ -75,6 +92,19 @@ struct SutureReadout {
   bool knot_seated = false;
   double tension_residual = 0.0;    // N, Algorithm 1's force imbalance
   Points3 thread_W;                 // the thread's polyline (nodes and holes), m
+};
+
+// Tissue-tissue contact (scenes with a "tissue_contact" block): this step's
+// contacts and the forces their springs put on the tissue at the end of the solve.
+struct TissueContactReadout {
+  bool active = false;
+  int contacts = 0;          // vertex-triangle pairs within the margin at the start of the step
+  int pushing = 0;           // of those, penetrating: each a spring in the solve
+  double max_depth = 0.0;    // m, deepest penetration at the end of the step, over the pushing pairs
+  Vec3 on_vertices_W = Vec3::Zero();   // N, sum of the forces on the contact vertices
+  Vec3 on_triangles_W = Vec3::Zero();  // N, sum of the forces on the contact triangles' nodes
+  double normal_force = 0.0;           // N, sum of |force| on the vertices
+  double us = 0.0;                     // microseconds of the detection this step
 };
 
 class World {
@@ -115,6 +145,9 @@ class World {
   std::vector<Event> takeEvents();
   const Profile& lastProfile() const;
   SutureReadout suture() const;
+  TissueContactReadout tissueContact() const;
+  CutReadout cutting() const;
+  double totalMass() const;  // kg, of the tissue (cuts conserve it)
   RenderData renderData() const;
 
   struct Impl;
