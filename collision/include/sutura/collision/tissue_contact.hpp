@@ -1,0 +1,114 @@
+// Tissue-tissue proximity: vertices of the tissue surface near triangles of another
+// part of the same surface (another connected component, e.g. the second vessel end
+// of a transection; optionally a non-adjacent patch of the same component), as plain
+// contact data. A uniform grid is the broad phase; the exact point-triangle kernel
+// (point_triangle.hpp) gives the closest point.
+//
+// Conventions: metres, world frame W, triangles counter-clockwise seen from outside
+// (outward normal n = (B - A) x (C - A) / |...|). The wall is one layer thick, so
+// each contact has a side: kFront when the vertex is on the triangle's outward side,
+// kBack when on its lumen side. A contact's normal_W is the triangle's normal turned
+// toward that side; depth is measured along it at the closest point p_WT:
+//   depth = -normal_W . (p_WV - p_WT)    (> 0 penetrating, < 0 a gap).
+// The response (engine) pushes the vertex along +normal_W and the triangle's three
+// nodes along -normal_W, with equal and opposite forces.
+#pragma once
+
+#include <sutura/collision/contact.hpp>
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace sutura::collision {
+
+struct TissueProximityDef {
+  // m. A vertex is reported once it is within this distance of a triangle of another
+  // part, on the side it comes from. It should exceed the largest per-step approach
+  // speed times the step, so that a pair is seen (and its side known) before it crosses.
+  double margin = 0.1e-3;
+  // m. Deepest penetration still reported. A vertex further behind a triangle than
+  // this has gone through the one-layer wall (or sits on its far face) and is left
+  // alone rather than pushed back across the whole wall.
+  double max_depth = 0.3e-3;
+  // Also pairs within one connected component (self-contact of opposite walls),
+  // excluding the triangles that have a node within `exclusion_rings` edge hops of
+  // the vertex (its own neighbourhood, which the membrane springs already hold).
+  bool same_component = false;
+  int exclusion_rings = 2;
+};
+// @throws InputError("TissueProximityDef::<field>", ...) for a non-finite or
+// non-positive margin, a non-finite or negative max_depth, exclusion_rings < 1.
+void validate(const TissueProximityDef& def);
+
+// One vertex against one triangle of another part.
+struct TissueContact {
+  int vertex = -1;
+  int triangle = -1;
+  int vertex_component = -1;    // connected component of the vertex
+  int triangle_component = -1;  // and of the triangle
+  Vec3 barycentric = Vec3::Zero();  // of point_W in the triangle: weights of its nodes 0, 1, 2
+  Vec3 point_W = Vec3::Zero();      // m, closest point on the triangle
+  Vec3 normal_W = Vec3::UnitZ();    // unit: the triangle's normal, turned toward the vertex's side
+  double depth = 0.0;               // m, along normal_W (see above); > 0 penetrating
+  double distance = 0.0;            // m, |p_WV - point_W|
+  TriangleRegion region = TriangleRegion::kFace;
+  Side side = Side::kFront;
+
+  friend bool operator==(const TissueContact&, const TissueContact&) = default;
+};
+
+struct TissueContactStats {
+  int candidate_pairs = 0;     // (vertex, triangle) pairs the grid passed to the kernel
+  int degenerate_skipped = 0;  // triangles of (near) zero area left out this query
+};
+
+// Connected components of the triangle graph (vertices joined by triangle edges):
+// component id per vertex, numbered from 0 in order of the lowest vertex. A vertex in
+// no triangle is its own component.
+std::vector<int> connectedComponents(std::span<const Triangle> triangles, int vertex_count);
+
+// Finds the contacts. Holds the topology (components, adjacency) and the grid's
+// scratch; rebuild after a topology change.
+class TissueProximity {
+ public:
+  // @throws InputError on a bad def, or a triangle index out of [0, vertex_count).
+  TissueProximity(std::span<const Triangle> triangles, int vertex_count, const TissueProximityDef& def = {});
+
+  // For every vertex, at most one contact per other part (the nearest triangle of
+  // that part; ties to the lower triangle index): reported when, on the vertex's
+  // side, -max_depth < depth-signed distance < margin. The side is the one in
+  // `previous` (the last query's contacts) for the same vertex and part; a pair seen
+  // for the first time takes the side the vertex is on now, so only a pair within
+  // `margin` of the surface can start (a vertex found deep behind a triangle never
+  // starts a contact). Output sorted by (vertex, triangle_component).
+  // @throws InputError on a non-finite position or a wrong column count.
+  void find(const Points3& p_WV, std::span<const TissueContact> previous, std::vector<TissueContact>& out,
+            TissueContactStats* stats = nullptr);
+
+  const std::vector<int>& components() const { return component_; }
+  int componentCount() const { return component_count_; }
+  const TissueProximityDef& def() const { return def_; }
+
+ private:
+  bool excluded(int vertex, int triangle);
+
+  TissueProximityDef def_;
+  std::vector<Triangle> triangles_;
+  std::vector<int> component_;
+  int component_count_ = 0;
+  std::vector<int> adjacency_begin_, adjacency_;  // vertex graph (CSR), for the ring exclusion
+  // Grid scratch: (cell key, triangle) sorted by key.
+  std::vector<std::pair<std::uint64_t, int>> cells_;
+  // Ring exclusion scratch: stamp per vertex of the last BFS.
+  std::vector<int> ring_stamp_;
+  std::vector<int> ring_queue_;
+  int ring_vertex_ = -1;
+};
+
+// The same contacts by testing every (vertex, triangle) pair: the reference the
+// tests hold the grid to.
+void findTissueContactsBruteForce(std::span<const Triangle> triangles, const Points3& p_WV, const TissueProximityDef& def,
+                                  std::span<const TissueContact> previous, std::vector<TissueContact>& out);
+
+}  // namespace sutura::collision

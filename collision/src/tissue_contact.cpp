@@ -1,0 +1,335 @@
+#include <sutura/collision/tissue_contact.hpp>
+
+#include <sutura/collision/broad_phase.hpp>
+#include <sutura/collision/point_triangle.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+
+namespace sutura::collision {
+
+void validate(const TissueProximityDef& def) {
+  if (!std::isfinite(def.margin) || !(def.margin > 0.0))
+    throw InputError("TissueProximityDef::margin", "must be finite and > 0 m, got " + std::to_string(def.margin));
+  if (!std::isfinite(def.max_depth) || def.max_depth < 0.0)
+    throw InputError("TissueProximityDef::max_depth", "must be finite and >= 0 m, got " + std::to_string(def.max_depth));
+  if (def.exclusion_rings < 1)
+    throw InputError("TissueProximityDef::exclusion_rings", "must be >= 1, got " + std::to_string(def.exclusion_rings));
+}
+
+std::vector<int> connectedComponents(std::span<const Triangle> triangles, int vertex_count) {
+  std::vector<int> parent(vertex_count);
+  std::iota(parent.begin(), parent.end(), 0);
+  auto root = [&](int v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (const Triangle& t : triangles) {
+    for (int k = 0; k < 3; ++k) {
+      const int a = root(t[k]), b = root(t[(k + 1) % 3]);
+      // The lower root wins, so a component's root is its lowest vertex.
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+  }
+  std::vector<int> component(vertex_count, -1);
+  int next = 0;
+  for (int v = 0; v < vertex_count; ++v) {
+    const int r = root(v);
+    if (component[r] < 0) component[r] = next++;
+    component[v] = component[r];
+  }
+  return component;
+}
+
+namespace {
+
+struct Candidate {
+  int triangle = -1;
+  int component = -1;
+  PointTriangleResult closest;
+  Vec3 n_W = Vec3::UnitZ();
+};
+
+// Zero-area triangles (a cut's sliver, a collapsed element) have no normal: the
+// same threshold as closestPointOnTriangle, checked first so they are skipped
+// rather than thrown on.
+bool degenerate(const TriangleGeom& t) {
+  const Vec3 ab = t.p_WB - t.p_WA, ac = t.p_WC - t.p_WA, bc = t.p_WC - t.p_WB;
+  const double longest2 = std::max({ab.squaredNorm(), ac.squaredNorm(), bc.squaredNorm()});
+  return !(ab.cross(ac).norm() > 1e-14 * longest2);
+}
+
+// The reported contact for the nearest triangle of one part, or nothing.
+bool makeTissueContact(int vertex, int vertex_component, const Candidate& c, const Vec3& p_WV,
+                       const TissueProximityDef& def, std::span<const TissueContact> previous, TissueContact& out) {
+  const Vec3 gap = p_WV - c.closest.p_WQ;
+  const double height = c.n_W.dot(gap);
+  // Side from the last query for this vertex and part, else from where it is now.
+  auto it = std::lower_bound(previous.begin(), previous.end(), std::pair{vertex, c.component},
+                             [](const TissueContact& a, const std::pair<int, int>& key) {
+                               return a.vertex != key.first ? a.vertex < key.first : a.triangle_component < key.second;
+                             });
+  Side side;
+  if (it != previous.end() && it->vertex == vertex && it->triangle_component == c.component) {
+    side = it->side;
+  } else {
+    if (!(c.closest.distance < def.margin)) return false;
+    side = height >= 0.0 ? Side::kFront : Side::kBack;
+  }
+  const Vec3 normal = side == Side::kFront ? c.n_W : Vec3(-c.n_W);
+  const double along = normal.dot(gap);
+  const double signed_distance = along >= 0.0 ? c.closest.distance : -c.closest.distance;
+  if (!(signed_distance < def.margin) || !(signed_distance > -def.max_depth)) return false;
+  out.vertex = vertex;
+  out.triangle = c.triangle;
+  out.vertex_component = vertex_component;
+  out.triangle_component = c.component;
+  out.barycentric = c.closest.barycentric;
+  out.point_W = c.closest.p_WQ;
+  out.normal_W = normal;
+  out.depth = -along;
+  out.distance = c.closest.distance;
+  out.region = c.closest.region;
+  out.side = side;
+  return true;
+}
+
+void checkPositions(const Points3& p_WV, int vertex_count) {
+  if (p_WV.cols() != vertex_count)
+    throw InputError("TissueProximity::find.p_WV", "has " + std::to_string(p_WV.cols()) + " columns, the mesh " +
+                                                      std::to_string(vertex_count) + " vertices");
+  if (!p_WV.allFinite()) throw InputError("TissueProximity::find.p_WV", "non-finite position");
+}
+
+}  // namespace
+
+TissueProximity::TissueProximity(std::span<const Triangle> triangles, int vertex_count, const TissueProximityDef& def)
+    : def_(def), triangles_(triangles.begin(), triangles.end()) {
+  validate(def);
+  if (vertex_count < 0) throw InputError("TissueProximity.vertex_count", "must be >= 0");
+  for (std::size_t t = 0; t < triangles_.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      if (triangles_[t][k] < 0 || triangles_[t][k] >= vertex_count)
+        throw InputError("triangle " + std::to_string(t), "vertex " + std::to_string(triangles_[t][k]) + " out of range");
+  component_ = connectedComponents(triangles_, vertex_count);
+  component_count_ = component_.empty() ? 0 : *std::max_element(component_.begin(), component_.end()) + 1;
+  // Vertex graph for the ring exclusion: both directions of every edge, deduplicated.
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(6 * triangles_.size());
+  for (const Triangle& t : triangles_)
+    for (int k = 0; k < 3; ++k) {
+      edges.emplace_back(t[k], t[(k + 1) % 3]);
+      edges.emplace_back(t[(k + 1) % 3], t[k]);
+    }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  adjacency_begin_.assign(vertex_count + 1, 0);
+  for (const auto& e : edges) ++adjacency_begin_[e.first + 1];
+  std::partial_sum(adjacency_begin_.begin(), adjacency_begin_.end(), adjacency_begin_.begin());
+  adjacency_.resize(edges.size());
+  for (std::size_t k = 0; k < edges.size(); ++k) adjacency_[k] = edges[k].second;
+  ring_stamp_.assign(vertex_count, -1);
+}
+
+// Whether a same-component triangle lies in the vertex's own neighbourhood:
+// a node within exclusion_rings hops. One breadth-first search per vertex, cached
+// for consecutive calls with the same vertex.
+bool TissueProximity::excluded(int vertex, int triangle) {
+  if (ring_vertex_ != vertex) {
+    ring_vertex_ = vertex;
+    ring_queue_.clear();
+    ring_queue_.push_back(vertex);
+    ring_stamp_[vertex] = vertex;
+    std::size_t begin = 0;
+    for (int ring = 0; ring < def_.exclusion_rings; ++ring) {
+      const std::size_t end = ring_queue_.size();
+      for (std::size_t q = begin; q < end; ++q) {
+        const int u = ring_queue_[q];
+        for (int k = adjacency_begin_[u]; k < adjacency_begin_[u + 1]; ++k) {
+          const int w = adjacency_[k];
+          if (ring_stamp_[w] != vertex) {
+            ring_stamp_[w] = vertex;
+            ring_queue_.push_back(w);
+          }
+        }
+      }
+      begin = end;
+    }
+  }
+  const Triangle& t = triangles_[triangle];
+  return ring_stamp_[t[0]] == vertex || ring_stamp_[t[1]] == vertex || ring_stamp_[t[2]] == vertex;
+}
+
+namespace {
+
+// The nearest triangle per part for one vertex, kept in a small list; the
+// scan order does not matter (ties go to the lower triangle index).
+void offer(std::vector<Candidate>& best, int triangle, int component, const PointTriangleResult& r, const Vec3& n_W) {
+  for (Candidate& c : best) {
+    if (c.component != component) continue;
+    if (r.distance < c.closest.distance || (r.distance == c.closest.distance && triangle < c.triangle))
+      c = {triangle, component, r, n_W};
+    return;
+  }
+  best.push_back({triangle, component, r, n_W});
+}
+
+TriangleGeom geomOf(const Triangle& t, const Points3& p_WV) { return {p_WV.col(t[0]), p_WV.col(t[1]), p_WV.col(t[2])}; }
+
+void emit(int vertex, int vertex_component, std::vector<Candidate>& best, const Vec3& p_WV,
+          const TissueProximityDef& def, std::span<const TissueContact> previous, std::vector<TissueContact>& out) {
+  std::sort(best.begin(), best.end(), [](const Candidate& a, const Candidate& b) { return a.component < b.component; });
+  for (const Candidate& c : best) {
+    TissueContact contact;
+    if (makeTissueContact(vertex, vertex_component, c, p_WV, def, previous, contact)) out.push_back(contact);
+  }
+}
+
+}  // namespace
+
+void TissueProximity::find(const Points3& p_WV, std::span<const TissueContact> previous, std::vector<TissueContact>& out,
+                           TissueContactStats* stats) {
+  const int n = static_cast<int>(component_.size());
+  checkPositions(p_WV, n);
+  out.clear();
+  TissueContactStats local;
+  const double reach = std::max(def_.margin, def_.max_depth);
+
+  // Part boxes: with different parts only, a triangle matters only where it comes
+  // within reach of another part's box, and a vertex only inside one; this keeps
+  // the grid to the region where the parts meet.
+  std::vector<Aabb> part(component_count_, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
+  for (int v = 0; v < n; ++v) {
+    Aabb& b = part[component_[v]];
+    b.lo = b.lo.cwiseMin(p_WV.col(v));
+    b.hi = b.hi.cwiseMax(p_WV.col(v));
+  }
+  auto nearOtherPart = [&](const Aabb& box, int component) {
+    if (def_.same_component) return true;
+    for (int c = 0; c < component_count_; ++c)
+      if (c != component && box.overlaps(part[c].inflated(reach))) return true;
+    return false;
+  };
+
+  // Uniform grid over the candidate triangles' boxes grown by the reach. The cell
+  // is about one triangle plus the reach wide, so a triangle covers at most two
+  // cells per axis and a vertex looks into its own cell only.
+  std::vector<int> tri_ids;
+  std::vector<Aabb> tri_box;
+  double extent = 0.0;
+  for (std::size_t t = 0; t < triangles_.size(); ++t) {
+    const TriangleGeom g = geomOf(triangles_[t], p_WV);
+    const Aabb box = Aabb{g.p_WA.cwiseMin(g.p_WB).cwiseMin(g.p_WC), g.p_WA.cwiseMax(g.p_WB).cwiseMax(g.p_WC)}.inflated(reach);
+    if (!nearOtherPart(box, component_[triangles_[t][0]])) continue;
+    if (degenerate(g)) {
+      ++local.degenerate_skipped;
+      continue;
+    }
+    tri_ids.push_back(static_cast<int>(t));
+    tri_box.push_back(box);
+    extent += (box.hi - box.lo).maxCoeff();
+  }
+  std::vector<Candidate> best;
+  if (!tri_ids.empty()) {
+    const double cell = std::max(extent / static_cast<double>(tri_ids.size()), 1e-9);
+    constexpr std::uint64_t kMask = (1u << 21) - 1;
+    auto cellOf = [&](double x) { return static_cast<std::int64_t>(std::floor(x / cell)); };
+    auto key = [&](std::int64_t i, std::int64_t j, std::int64_t k) {
+      // Wrapping into 21 bits per axis only ever merges far cells: candidates are
+      // re-checked against their boxes, so it costs time, never an answer.
+      return (static_cast<std::uint64_t>(i) & kMask) | ((static_cast<std::uint64_t>(j) & kMask) << 21) |
+             ((static_cast<std::uint64_t>(k) & kMask) << 42);
+    };
+    cells_.clear();
+    std::vector<int> oversize;  // boxes spanning too many cells are tested against every vertex
+    for (std::size_t q = 0; q < tri_ids.size(); ++q) {
+      const Aabb& b = tri_box[q];
+      const std::int64_t i0 = cellOf(b.lo.x()), i1 = cellOf(b.hi.x()), j0 = cellOf(b.lo.y()), j1 = cellOf(b.hi.y()),
+                         k0 = cellOf(b.lo.z()), k1 = cellOf(b.hi.z());
+      if ((i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > 64) {
+        oversize.push_back(static_cast<int>(q));
+        continue;
+      }
+      for (std::int64_t i = i0; i <= i1; ++i)
+        for (std::int64_t j = j0; j <= j1; ++j)
+          for (std::int64_t k = k0; k <= k1; ++k) cells_.emplace_back(key(i, j, k), static_cast<int>(q));
+    }
+    std::sort(cells_.begin(), cells_.end());
+
+    for (int v = 0; v < n; ++v) {
+      const Vec3 p = p_WV.col(v);
+      const Aabb point{p, p};
+      if (!def_.same_component) {
+        bool near = false;
+        for (int c = 0; c < component_count_ && !near; ++c)
+          near = c != component_[v] && point.overlaps(part[c].inflated(reach));
+        if (!near) continue;
+      }
+      best.clear();
+      auto test = [&](int q) {
+        const int t = tri_ids[q];
+        if (!tri_box[q].overlaps(point)) return;
+        const int tc = component_[triangles_[t][0]];
+        if (tc == component_[v] && (!def_.same_component || excluded(v, t))) return;
+        const TriangleGeom g = geomOf(triangles_[t], p_WV);
+        ++local.candidate_pairs;
+        offer(best, t, tc, closestPointOnTriangle(p, g), triangleNormal(g));
+      };
+      const std::uint64_t k = key(cellOf(p.x()), cellOf(p.y()), cellOf(p.z()));
+      auto range = std::equal_range(cells_.begin(), cells_.end(), std::pair<std::uint64_t, int>{k, -1},
+                                    [](const auto& a, const auto& b) { return a.first < b.first; });
+      for (auto it = range.first; it != range.second; ++it) test(it->second);
+      for (int q : oversize) test(q);
+      emit(v, component_[v], best, p, def_, previous, out);
+    }
+  }
+  if (stats) *stats = local;
+}
+
+void findTissueContactsBruteForce(std::span<const Triangle> triangles, const Points3& p_WV, const TissueProximityDef& def,
+                                  std::span<const TissueContact> previous, std::vector<TissueContact>& out) {
+  TissueProximity topology(triangles, static_cast<int>(p_WV.cols()), def);
+  const std::vector<int>& component = topology.components();
+  const int n = static_cast<int>(p_WV.cols());
+  checkPositions(p_WV, n);
+  out.clear();
+  std::vector<Candidate> best;
+  for (int v = 0; v < n; ++v) {
+    best.clear();
+    // Same rule as the grid path: the vertices within exclusion_rings hops.
+    std::vector<int> seen{v};
+    if (def.same_component) {
+      std::vector<int> frontier{v};
+      for (int ring = 0; ring < def.exclusion_rings; ++ring) {
+        std::vector<int> next;
+        for (int u : frontier)
+          for (const Triangle& s : triangles)
+            for (int k = 0; k < 3; ++k)
+              if (s[k] == u)
+                for (int w : {s[(k + 1) % 3], s[(k + 2) % 3]})
+                  if (std::find(seen.begin(), seen.end(), w) == seen.end()) {
+                    seen.push_back(w);
+                    next.push_back(w);
+                  }
+        frontier = std::move(next);
+      }
+    }
+    for (std::size_t t = 0; t < triangles.size(); ++t) {
+      const int tc = component[triangles[t][0]];
+      if (tc == component[v]) {
+        if (!def.same_component) continue;
+        bool near = false;
+        for (int k = 0; k < 3; ++k) near = near || std::find(seen.begin(), seen.end(), triangles[t][k]) != seen.end();
+        if (near) continue;
+      }
+      const TriangleGeom g = geomOf(triangles[t], p_WV);
+      if (degenerate(g)) continue;
+      offer(best, static_cast<int>(t), tc, closestPointOnTriangle(p_WV.col(v), g), triangleNormal(g));
+    }
+    emit(v, component[v], best, p_WV.col(v), def, previous, out);
+  }
+}
+
+}  // namespace sutura::collision

@@ -1,0 +1,350 @@
+#include <sutura/collision/tissue_contact.hpp>
+
+#include <gtest/gtest.h>
+
+#include <map>
+#include <optional>
+#include <random>
+#include <tuple>
+
+namespace sutura::collision {
+namespace {
+
+constexpr double kLength = 1e-12;  // m: millimetre geometry, ~1e-16 m rounding
+
+// A closed box surface of m x m quads per face (two triangles each), centred at c
+// with half extents h, counter-clockwise seen from outside. Vertices are shared
+// along edges, so the box is one connected component.
+struct Surface {
+  Points3 x;
+  std::vector<Triangle> triangles;
+};
+
+Surface boxSurface(const Vec3& c, const Vec3& h, int m) {
+  Surface s;
+  std::map<std::tuple<int, int, int>, int> index;
+  std::vector<Vec3> points;
+  auto vertex = [&](int i, int j, int k) {
+    auto [it, fresh] = index.try_emplace({i, j, k}, static_cast<int>(points.size()));
+    if (fresh) points.push_back(c + Vec3((2.0 * i / m - 1) * h.x(), (2.0 * j / m - 1) * h.y(), (2.0 * k / m - 1) * h.z()));
+    return it->second;
+  };
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int end : {0, m}) {
+      const Vec3 outward = (end == 0 ? -1.0 : 1.0) * Vec3::Unit(axis);
+      for (int a = 0; a < m; ++a) {
+        for (int b = 0; b < m; ++b) {
+          auto at = [&](int u, int v) {
+            int ijk[3];
+            ijk[axis] = end;
+            ijk[(axis + 1) % 3] = u;
+            ijk[(axis + 2) % 3] = v;
+            return vertex(ijk[0], ijk[1], ijk[2]);
+          };
+          const int q[4] = {at(a, b), at(a + 1, b), at(a + 1, b + 1), at(a, b + 1)};
+          for (Triangle t : {Triangle{q[0], q[1], q[2]}, Triangle{q[0], q[2], q[3]}}) {
+            s.triangles.push_back(t);
+          }
+          // Orient outward: the (u, v) order is right-handed about +axis.
+          const std::size_t last = s.triangles.size();
+          for (std::size_t k = last - 2; k < last; ++k) {
+            Triangle& t = s.triangles[k];
+            const Vec3 n = (points[t[1]] - points[t[0]]).cross(points[t[2]] - points[t[0]]);
+            if (n.dot(outward) < 0) std::swap(t[1], t[2]);
+          }
+        }
+      }
+    }
+  }
+  s.x.resize(3, static_cast<Eigen::Index>(points.size()));
+  for (std::size_t i = 0; i < points.size(); ++i) s.x.col(static_cast<Eigen::Index>(i)) = points[i];
+  return s;
+}
+
+Surface merged(const Surface& a, const Surface& b) {
+  Surface s;
+  s.x.resize(3, a.x.cols() + b.x.cols());
+  s.x << a.x, b.x;
+  s.triangles = a.triangles;
+  const int offset = static_cast<int>(a.x.cols());
+  for (Triangle t : b.triangles) s.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  return s;
+}
+
+// A single triangle in z = 0 and a small tetrahedron whose lowest vertex (index 3)
+// is at p: two parts, the probe vertex against the triangle.
+Surface probe(const Vec3& p) {
+  Surface s;
+  s.x.resize(3, 7);
+  s.x.col(0) = Vec3(0, 0, 0);
+  s.x.col(1) = Vec3(4e-3, 0, 0);
+  s.x.col(2) = Vec3(0, 4e-3, 0);
+  const double e = 1e-3;  // the tetrahedron rises away from the triangle
+  s.x.col(3) = p;
+  s.x.col(4) = p + Vec3(e, 0, e);
+  s.x.col(5) = p + Vec3(0, e, e);
+  s.x.col(6) = p + Vec3(0, 0, 2 * e);
+  s.triangles = {{0, 1, 2}, {3, 5, 4}, {3, 4, 6}, {3, 6, 5}, {4, 5, 6}};
+  return s;
+}
+
+std::vector<TissueContact> contactsOfVertex(const std::vector<TissueContact>& all, int vertex) {
+  std::vector<TissueContact> out;
+  for (const TissueContact& c : all)
+    if (c.vertex == vertex) out.push_back(c);
+  return out;
+}
+
+TEST(TissueContact, ConnectedComponentsOfTwoBoxes) {
+  const Surface a = boxSurface(Vec3::Zero(), Vec3(1e-3, 1e-3, 1e-3), 3);
+  const Surface s = merged(a, boxSurface(Vec3(5e-3, 0, 0), Vec3(1e-3, 1e-3, 1e-3), 2));
+  const std::vector<int> c = connectedComponents(s.triangles, static_cast<int>(s.x.cols()));
+  for (Eigen::Index i = 0; i < s.x.cols(); ++i) EXPECT_EQ(c[i], i < a.x.cols() ? 0 : 1);
+  // A vertex in no triangle is a part of its own.
+  const std::vector<int> lone = connectedComponents(std::vector<Triangle>{{0, 1, 2}}, 4);
+  EXPECT_EQ(lone, (std::vector<int>{0, 0, 0, 1}));
+}
+
+// Face region, front side: the probe vertex at height z above the triangle.
+TEST(TissueContact, FaceAboveAndBelowTheTriangle) {
+  const TissueProximityDef def;  // margin 0.1 mm, max depth 0.3 mm
+  for (double z : {0.09e-3, 0.0, -0.05e-3}) {
+    const Vec3 p(1e-3, 0.5e-3, z);
+    Surface s = probe(Vec3(p.x(), p.y(), 0.05e-3));  // first seen from the front, within the margin
+    TissueProximity finder(s.triangles, 7, def);
+    std::vector<TissueContact> previous, out;
+    finder.find(s.x, previous, previous);
+    ASSERT_EQ(contactsOfVertex(previous, 3).size(), 1u);
+    s.x.col(3) = p;
+    finder.find(s.x, previous, out);
+    const std::vector<TissueContact> mine = contactsOfVertex(out, 3);
+    ASSERT_EQ(mine.size(), 1u) << z;
+    const TissueContact& c = mine[0];
+    EXPECT_EQ(c.triangle, 0);
+    EXPECT_EQ(c.vertex_component, 1);
+    EXPECT_EQ(c.triangle_component, 0);
+    EXPECT_EQ(c.side, Side::kFront);
+    EXPECT_EQ(c.region, TriangleRegion::kFace);
+    EXPECT_NEAR((c.normal_W - Vec3::UnitZ()).norm(), 0.0, 1e-15);
+    EXPECT_NEAR(c.depth, -z, kLength);
+    EXPECT_NEAR(c.distance, std::abs(z), kLength);
+    EXPECT_NEAR((c.point_W - Vec3(p.x(), p.y(), 0)).norm(), 0.0, kLength);
+    EXPECT_NEAR((c.barycentric - Vec3(1 - 0.25 - 0.125, 0.25, 0.125)).norm(), 0.0, 1e-12);
+  }
+}
+
+TEST(TissueContact, OutsideTheMarginOrTooDeepIsNotReported) {
+  const TissueProximityDef def;
+  std::vector<TissueContact> out;
+  // Beyond the margin.
+  Surface s = probe(Vec3(1e-3, 0.5e-3, 0.11e-3));
+  TissueProximity finder(s.triangles, 7, def);
+  finder.find(s.x, {}, out);
+  EXPECT_TRUE(contactsOfVertex(out, 3).empty());
+  // Found deep behind the triangle without a history: never starts a contact.
+  s.x.col(3).z() = -0.2e-3;
+  finder.find(s.x, {}, out);
+  EXPECT_TRUE(contactsOfVertex(out, 3).empty());
+  // With a front history, 0.2 mm deep is reported, 0.31 mm (past max_depth) is not.
+  std::vector<TissueContact> previous(1);
+  previous[0].vertex = 3;
+  previous[0].triangle_component = 0;
+  previous[0].side = Side::kFront;
+  finder.find(s.x, previous, out);
+  ASSERT_EQ(contactsOfVertex(out, 3).size(), 1u);
+  EXPECT_NEAR(contactsOfVertex(out, 3)[0].depth, 0.2e-3, kLength);
+  s.x.col(3).z() = -0.31e-3;
+  finder.find(s.x, previous, out);
+  EXPECT_TRUE(contactsOfVertex(out, 3).empty());
+}
+
+// Approaching from the back (the lumen side) within the margin: side kBack, normal
+// turned to -n, depth measured from that side.
+TEST(TissueContact, BackSideContact) {
+  Surface s = probe(Vec3(1e-3, 0.5e-3, -0.04e-3));
+  // Flip the tetrahedron below the triangle so only its vertex 3 is near.
+  for (int i = 4; i < 7; ++i) s.x.col(i).z() = -0.04e-3 - (s.x.col(i).z() - s.x.col(3).z() + 0.04e-3);
+  TissueProximity finder(s.triangles, 7, {});
+  std::vector<TissueContact> out;
+  finder.find(s.x, {}, out);
+  const std::vector<TissueContact> mine = contactsOfVertex(out, 3);
+  ASSERT_EQ(mine.size(), 1u);
+  EXPECT_EQ(mine[0].side, Side::kBack);
+  EXPECT_NEAR((mine[0].normal_W + Vec3::UnitZ()).norm(), 0.0, 1e-15);
+  EXPECT_NEAR(mine[0].depth, -0.04e-3, kLength);
+  // Once through to the front (history: back), it is 0.03 mm deep from the back.
+  std::vector<TissueContact> previous = out;
+  s.x.col(3).z() = 0.03e-3;
+  finder.find(s.x, previous, out);
+  ASSERT_EQ(contactsOfVertex(out, 3).size(), 1u);
+  EXPECT_NEAR(contactsOfVertex(out, 3)[0].depth, 0.03e-3, kLength);
+  EXPECT_EQ(contactsOfVertex(out, 3)[0].side, Side::kBack);
+}
+
+// Off the triangle: the closest point is on an edge or a vertex, and the depth is
+// the height along the normal at that point.
+TEST(TissueContact, EdgeAndVertexRegions) {
+  struct Case {
+    Vec3 p;
+    TriangleRegion region;
+    Vec3 q;
+  };
+  const Case cases[] = {
+      {Vec3(2e-3, -0.05e-3, 0.05e-3), TriangleRegion::kEdgeAB, Vec3(2e-3, 0, 0)},
+      {Vec3(-0.04e-3, -0.04e-3, 0.02e-3), TriangleRegion::kVertexA, Vec3(0, 0, 0)},
+      {Vec3(-0.06e-3, 1e-3, -0.01e-3), TriangleRegion::kEdgeCA, Vec3(0, 1e-3, 0)},
+  };
+  for (const Case& k : cases) {
+    Surface s = probe(k.p);
+    TissueProximity finder(s.triangles, 7, {});
+    std::vector<TissueContact> out;
+    finder.find(s.x, {}, out);
+    const std::vector<TissueContact> mine = contactsOfVertex(out, 3);
+    ASSERT_EQ(mine.size(), 1u);
+    EXPECT_EQ(mine[0].region, k.region);
+    EXPECT_NEAR((mine[0].point_W - k.q).norm(), 0.0, kLength);
+    EXPECT_NEAR(mine[0].distance, (k.p - k.q).norm(), kLength);
+    const double height = k.p.z() - k.q.z();
+    EXPECT_NEAR(mine[0].depth, mine[0].side == Side::kFront ? -height : height, kLength);
+  }
+}
+
+// The grid against every pair, bit for bit, over random poses of two boxes that
+// touch, penetrate and separate; the side history carried from step to step.
+TEST(TissueContact, GridMatchesBruteForceOnTwoBoxes) {
+  std::mt19937 rng(20240611);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Surface a = boxSurface(Vec3::Zero(), Vec3(1e-3, 1.5e-3, 1e-3), 6);
+  const Surface b0 = boxSurface(Vec3::Zero(), Vec3(0.8e-3, 0.8e-3, 0.8e-3), 5);
+  int nonempty = 0, total = 0;
+  TissueProximityDef def;
+  def.margin = 0.15e-3;
+  std::vector<TissueContact> prev_grid, prev_brute;
+  Surface s;
+  std::optional<TissueProximity> finder;
+  for (int trial = 0; trial < 60; ++trial) {
+    // b's centre comes toward a along x from 1.9 mm (apart) to 1.6 mm (overlapping), tilted.
+    const double gap = 1.9e-3 - 0.3e-3 * (trial % 20) / 19.0;
+    const Eigen::Quaterniond R(Eigen::AngleAxisd(0.2 * u(rng), Vec3(u(rng), u(rng), u(rng)).normalized()));
+    const Vec3 shift(gap, 0.3e-3 * u(rng), 0.3e-3 * u(rng));
+    Surface b = b0;
+    for (Eigen::Index i = 0; i < b.x.cols(); ++i) b.x.col(i) = R * b0.x.col(i) + shift;
+    s = merged(a, b);
+    if (!finder) finder.emplace(s.triangles, static_cast<int>(s.x.cols()), def);
+    std::vector<TissueContact> grid, brute;
+    TissueContactStats stats;
+    finder->find(s.x, prev_grid, grid, &stats);
+    findTissueContactsBruteForce(s.triangles, s.x, def, prev_brute, brute);
+    ASSERT_EQ(grid.size(), brute.size()) << "trial " << trial;
+    for (std::size_t k = 0; k < grid.size(); ++k) EXPECT_EQ(grid[k], brute[k]) << "trial " << trial << " contact " << k;
+    EXPECT_GE(stats.candidate_pairs, static_cast<int>(grid.size()));
+    total += static_cast<int>(grid.size());
+    nonempty += !grid.empty();
+    // Both ways round: each part's vertices against the other's triangles.
+    bool a_on_b = false, b_on_a = false;
+    for (const TissueContact& c : grid) (c.vertex_component == 0 ? a_on_b : b_on_a) = true;
+    if (!grid.empty()) {
+      EXPECT_TRUE(a_on_b || b_on_a);
+    }
+    prev_grid = grid;
+    prev_brute = brute;
+  }
+  EXPECT_GT(nonempty, 20);
+  EXPECT_GT(total, 100);
+}
+
+// One component folded onto itself: self-contact only when asked, never with
+// the vertex's own neighbourhood, and the grid equals brute force.
+TEST(TissueContact, SameComponentSelfContact) {
+  // A strip of 12 x 2 quads in z = 0, folded about x = 3 mm so its far half lies
+  // 0.05 mm above the near half, facing down.
+  const int nx = 12, ny = 2;
+  const double dx = 0.5e-3;
+  Surface s;
+  s.x.resize(3, (nx + 1) * (ny + 1));
+  for (int i = 0; i <= nx; ++i)
+    for (int j = 0; j <= ny; ++j) {
+      const double x = i * dx;
+      const Vec3 p = x <= 3e-3 ? Vec3(x, j * dx, 0) : Vec3(6e-3 - x + 0.01e-3, j * dx, 0.05e-3);
+      s.x.col(i * (ny + 1) + j) = p;
+    }
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j) {
+      const int a = i * (ny + 1) + j, b = a + ny + 1;
+      s.triangles.push_back({a, b, b + 1});
+      s.triangles.push_back({a, b + 1, a + 1});
+    }
+  std::vector<TissueContact> grid, brute;
+  TissueProximityDef def;
+  TissueProximity off(s.triangles, static_cast<int>(s.x.cols()), def);
+  off.find(s.x, {}, grid);
+  EXPECT_TRUE(grid.empty());
+  def.same_component = true;
+  TissueProximity on(s.triangles, static_cast<int>(s.x.cols()), def);
+  on.find(s.x, {}, grid);
+  findTissueContactsBruteForce(s.triangles, s.x, def, {}, brute);
+  EXPECT_EQ(grid, brute);
+  EXPECT_FALSE(grid.empty());
+  for (const TissueContact& c : grid) {
+    // Never a triangle with a node within two edge hops of the vertex.
+    std::vector<int> hops(s.x.cols(), -1);
+    std::vector<int> queue{c.vertex};
+    hops[c.vertex] = 0;
+    for (std::size_t q = 0; q < queue.size(); ++q)
+      for (const Triangle& t : s.triangles)
+        for (int k = 0; k < 3; ++k)
+          if (t[k] == queue[q])
+            for (int w : {t[(k + 1) % 3], t[(k + 2) % 3]})
+              if (hops[w] < 0) {
+                hops[w] = hops[queue[q]] + 1;
+                queue.push_back(w);
+              }
+    for (int k = 0; k < 3; ++k) EXPECT_GT(hops[s.triangles[c.triangle][k]], 2);
+    if (c.region == TriangleRegion::kFace) {
+      EXPECT_NEAR(c.distance, 0.05e-3, kLength);
+    }
+    EXPECT_EQ(c.side, Side::kFront);
+  }
+}
+
+TEST(TissueContact, DegenerateTrianglesAreSkipped) {
+  Surface s = probe(Vec3(1e-3, 0.5e-3, 0.05e-3));
+  s.x.col(2) = Vec3(2e-3, 0, 0);  // triangle 0 collapses onto a line
+  TissueProximity finder(s.triangles, 7, {});
+  std::vector<TissueContact> out;
+  TissueContactStats stats;
+  finder.find(s.x, {}, out, &stats);
+  EXPECT_TRUE(contactsOfVertex(out, 3).empty());
+  EXPECT_EQ(stats.degenerate_skipped, 1);
+}
+
+TEST(TissueContact, BadInputThrowsNamingTheField) {
+  const Surface s = probe(Vec3(1e-3, 0.5e-3, 0.05e-3));
+  auto where = [](auto&& f) {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return e.where();
+    }
+    return std::string("no error");
+  };
+  TissueProximityDef bad;
+  bad.margin = 0.0;
+  EXPECT_EQ(where([&] { validate(bad); }), "TissueProximityDef::margin");
+  bad = {};
+  bad.max_depth = std::nan("");
+  EXPECT_EQ(where([&] { validate(bad); }), "TissueProximityDef::max_depth");
+  bad = {};
+  bad.exclusion_rings = 0;
+  EXPECT_EQ(where([&] { TissueProximity(s.triangles, 7, bad); }), "TissueProximityDef::exclusion_rings");
+  EXPECT_EQ(where([&] { TissueProximity(s.triangles, 6, {}); }), "triangle 2");
+  TissueProximity finder(s.triangles, 7, {});
+  std::vector<TissueContact> out;
+  Points3 x = s.x;
+  x(1, 4) = INFINITY;
+  EXPECT_EQ(where([&] { finder.find(x, {}, out); }), "TissueProximity::find.p_WV");
+  EXPECT_EQ(where([&] { finder.find(Points3(s.x.leftCols(6)), {}, out); }), "TissueProximity::find.p_WV");
+}
+
+}  // namespace
+}  // namespace sutura::collision
