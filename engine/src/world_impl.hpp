@@ -13,6 +13,7 @@
 
 #include "cutting_stage.hpp"
 #include "suture_stage.hpp"
+#include "tissue_contact_stage.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -313,9 +314,11 @@ struct World::Impl {
     buildTools();
     if (scene.cutting) cutting.emplace(CuttingStage::make(*this));
     if (SutureStage::wanted(scene)) suture_stage.emplace(*this);
+    if (scene.tissue_contact) tissue_contact.emplace(*this);
   }
   std::optional<CuttingStage> cutting;
   std::optional<SutureStage> suture_stage;  // scenes with a piercing or suture block
+  std::optional<TissueContactStage> tissue_contact;  // scenes with a tissue_contact block
 
   void applyLoads(double t) {
     state.f_ext.setZero();

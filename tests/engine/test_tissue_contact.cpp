@@ -1,0 +1,189 @@
+// Tissue-tissue contact in the engine (scene block "tissue_contact"): two closed
+// boxes of one mesh, 0.08 mm apart, the lower one clamped at its bottom face, the
+// upper one at its top face; loads pull the upper box's bottom face down onto the
+// lower box's top face.
+#include <sutura/engine/world.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <string>
+#include <tuple>
+#include <vector>
+
+namespace sutura {
+namespace {
+
+constexpr double kHalf = 1e-3;   // m, half extent of each box
+constexpr double kGap = 0.08e-3;  // m, between the boxes at rest
+constexpr int kDiv = 4;           // quads per box edge
+
+struct Box {
+  std::vector<Vec3> points;
+  std::vector<Triangle> triangles;
+  std::vector<int> top_interior, bottom_interior;  // vertices inside the top and bottom faces
+};
+
+// A closed box surface, counter-clockwise from outside, vertices shared along edges.
+Box boxSurface(const Vec3& c, int offset) {
+  Box s;
+  std::map<std::tuple<int, int, int>, int> index;
+  auto vertex = [&](int i, int j, int k) {
+    auto [it, fresh] = index.try_emplace({i, j, k}, offset + static_cast<int>(s.points.size()));
+    if (fresh) {
+      s.points.push_back(c + kHalf * Vec3(2.0 * i / kDiv - 1, 2.0 * j / kDiv - 1, 2.0 * k / kDiv - 1));
+      const bool inside = i > 0 && i < kDiv && j > 0 && j < kDiv;
+      if (inside && k == kDiv) s.top_interior.push_back(it->second);
+      if (inside && k == 0) s.bottom_interior.push_back(it->second);
+    }
+    return it->second;
+  };
+  for (int axis = 0; axis < 3; ++axis)
+    for (int end : {0, kDiv}) {
+      const Vec3 outward = (end == 0 ? -1.0 : 1.0) * Vec3::Unit(axis);
+      for (int a = 0; a < kDiv; ++a)
+        for (int b = 0; b < kDiv; ++b) {
+          auto at = [&](int u, int v) {
+            int ijk[3];
+            ijk[axis] = end;
+            ijk[(axis + 1) % 3] = u;
+            ijk[(axis + 2) % 3] = v;
+            return vertex(ijk[0], ijk[1], ijk[2]);
+          };
+          const int q[4] = {at(a, b), at(a + 1, b), at(a + 1, b + 1), at(a, b + 1)};
+          for (Triangle t : {Triangle{q[0], q[1], q[2]}, Triangle{q[0], q[2], q[3]}}) {
+            const Vec3 n = (s.points[t[1] - offset] - s.points[t[0] - offset]).cross(s.points[t[2] - offset] - s.points[t[0] - offset]);
+            if (n.dot(outward) < 0) std::swap(t[1], t[2]);
+            s.triangles.push_back(t);
+          }
+        }
+    }
+  return s;
+}
+
+struct TwoBoxes {
+  std::string obj_path;
+  int lower_count = 0;
+  std::vector<int> lower_top, upper_bottom;  // the facing faces' inner vertices, in matching order
+};
+
+TwoBoxes writeTwoBoxes() {
+  const Box lower = boxSurface(Vec3::Zero(), 0);
+  const Box upper = boxSurface(Vec3(0, 0, 2 * kHalf + kGap), static_cast<int>(lower.points.size()));
+  TwoBoxes out;
+  out.obj_path = std::string(SUTURA_BINARY_DIR) + "/tissue_contact_two_boxes.obj";
+  out.lower_count = static_cast<int>(lower.points.size());
+  out.lower_top = lower.top_interior;
+  out.upper_bottom = upper.bottom_interior;
+  std::ofstream f(out.obj_path);
+  f.precision(17);
+  for (const Box* b : {&lower, &upper})
+    for (const Vec3& p : b->points) f << "v " << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
+  for (const Box* b : {&lower, &upper})
+    for (const Triangle& t : b->triangles) f << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
+  return out;
+}
+
+constexpr double kStiffness = 500.0;  // N/m
+constexpr double kLoadEach = 0.02;    // N per loaded vertex
+
+std::string sceneJson(const TwoBoxes& boxes, const std::string& tissue_contact) {
+  std::string loads;
+  // A negative vertex_normal load pulls outward: the bottom face sags toward the lower box.
+  for (int v : boxes.upper_bottom) {
+    if (!loads.empty()) loads += ",";
+    loads += R"({"vertex": )" + std::to_string(v) + R"(, "force": )" + std::to_string(-kLoadEach) + R"(, "profile": "ramp", "ramp_time": 0.05})";
+  }
+  return R"({"tissue": {"mesh": {"asset": ")" + boxes.obj_path +
+         R"("}, "material": {"youngs_modulus": 1.0e6, "thickness": 0.0005},
+             "pins": [{"kind": "box", "box_min": [-1, -1, -1], "box_max": [1, 1, -0.0009]},
+                      {"kind": "box", "box_min": [-1, -1, 0.00298], "box_max": [1, 1, 1]}]},
+           "time_step": 0.001, "loads": [)" + loads + "]" + tissue_contact + "}";
+}
+
+// Deepest overlap of the two facing faces: each inner vertex of the upper box's
+// bottom face against the lower top face's vertex under it at rest (the grids
+// match, and the loads move them along z only, up to the faces' small in-plane sag).
+double worstOverlap(const World& world, const TwoBoxes& boxes) {
+  const Points3& x = *world.renderData().positions;
+  double worst = -INFINITY;
+  for (std::size_t k = 0; k < boxes.lower_top.size(); ++k)
+    worst = std::max(worst, x(2, boxes.lower_top[k]) - x(2, boxes.upper_bottom[k]));
+  return worst;
+}
+
+TEST(TissueContactScene, OffByDefaultThePartsPassThrough) {
+  const TwoBoxes boxes = writeTwoBoxes();
+  World world = World::fromSceneJson(sceneJson(boxes, ""));
+  for (int k = 0; k < 300; ++k) ASSERT_TRUE(world.step());
+  EXPECT_FALSE(world.tissueContact().active);
+  // Nothing holds the faces apart: the upper one sags through the lower one.
+  EXPECT_GT(worstOverlap(world, boxes), 0.1e-3);
+}
+
+TEST(TissueContactScene, PressedBlocksStopAtThePenaltyDepthAndBalance) {
+  const TwoBoxes boxes = writeTwoBoxes();
+  World world = World::fromSceneJson(
+      sceneJson(boxes, R"(, "tissue_contact": {"stiffness": )" + std::to_string(kStiffness) + R"(, "margin": 0.0002})"));
+  const double load = kLoadEach * static_cast<double>(boxes.upper_bottom.size());
+  // The whole load on a single spring would sink it by load / k; sharing it over
+  // the face's vertices, the parts never get that deep.
+  const double penalty_depth = load / kStiffness;
+  double worst_overlap = 0.0, net_at_300 = 0.0;
+  for (int k = 0; k < 600; ++k) {
+    ASSERT_TRUE(world.step()) << "step " << k;
+    if (k == 299) net_at_300 = (world.tissueContact().on_vertices_W + world.tissueContact().on_triangles_W).norm();
+    worst_overlap = std::max(worst_overlap, worstOverlap(world, boxes));
+    EXPECT_LE(world.tissueContact().max_depth, penalty_depth) << "step " << k;
+  }
+  EXPECT_LT(worst_overlap, penalty_depth);
+  const TissueContactReadout r = world.tissueContact();
+  ASSERT_TRUE(r.active);
+  EXPECT_GT(r.pushing, 10);
+  EXPECT_GT(r.max_depth, 0.0);
+  // Settled: the contact carries part of the pull (the upper box's own wall and
+  // clamp hold the rest), pushing the faces apart.
+  const Vec3 up = r.on_vertices_W + r.on_triangles_W;
+  std::printf("pushing %d, max depth %.3e m, overlap %.3e m, normal %.9e N, net %.3e N (%.3e N at step 300), load %.3e N\n",
+              r.pushing, r.max_depth, worst_overlap, r.normal_force, up.norm(), net_at_300, load);
+  EXPECT_GT(r.normal_force, 0.1 * load);
+  EXPECT_LT(r.normal_force, load);
+  // ... and Newton's third law, up to the split of each pair into a vertex spring
+  // and a triangle spring against the other side's start-of-step position
+  // (engine/src/tissue_contact_stage.hpp): the two differ by k n . (dx_V + dx_T),
+  // the pair's motion within the step, so the net force is small and shrinks as
+  // the faces settle. Exact balance (to round-off) needs one 4-node spring in the
+  // solve, which the integrator's pattern does not hold yet.
+  EXPECT_LT(up.norm(), 1e-3 * r.normal_force);
+  EXPECT_LT(up.norm(), net_at_300);
+  EXPECT_EQ(world.takeEvents().size(), 0u);
+}
+
+TEST(TissueContactScene, BadInputNamesTheField) {
+  const TwoBoxes boxes = writeTwoBoxes();
+  auto errorAt = [&](const std::string& block, const std::string& model = "") {
+    std::string json = sceneJson(boxes, block);
+    if (!model.empty()) json.replace(json.find(R"("pins")"), 0, R"("model": ")" + model + R"(", )");
+    try {
+      (void)parseScene(json, "/");
+    } catch (const InputError& e) {
+      return e.where();
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"stiffness": 0})"), "/tissue_contact/stiffness");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"stiffness": -5})"), "/tissue_contact/stiffness");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"margin": -1e-4})"), "/tissue_contact/margin");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"max_depth": -1e-4})"), "/tissue_contact/max_depth");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"exclusion_rings": 0})"), "/tissue_contact/exclusion_rings");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"same_component": 1})"), "/tissue_contact/same_component");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"stifness": 5})"), "/tissue_contact/stifness");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {})", "lr"), "/tissue_contact");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {})"), "no error");
+}
+
+}  // namespace
+}  // namespace sutura
