@@ -1,7 +1,9 @@
+#include <sutura/tissue/detail/system_matrix.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/surface_model.hpp>
 #include <sutura/tissue/vessel.hpp>
 
+#include <Eigen/SparseCholesky>
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -115,6 +117,130 @@ TEST(Integrator, ImplicitEulerAtTenTimesTheExplicitLimitSettlesToTheStaticSoluti
   }
   std::printf("implicit Euler at dt = %.3e s settled to %.2e in %d steps (%.1f ms)\n", dt, error, steps, steps * dt * 1e3);
   EXPECT_LE(error, 1e-6);
+}
+
+// The vessel with every vertex farther than `half_width` (m, along the axis)
+// from the mid ring pinned: a strip, as a localization region leaves it.
+MassSpringModel strip(const ClampedVessel& v, double half_width) {
+  MassSpringModel m = v.model;
+  const double z_mid = v.mesh.vertices(2, v.midVertex());
+  for (int i = 0; i < v.mesh.vertexCount(); ++i) {
+    if (std::abs(v.mesh.vertices(2, i) - z_mid) > half_width) m.pinned[i] = 1;
+  }
+  return m;
+}
+
+Eigen::VectorXd randomVector(Eigen::Index size, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> d;
+  Eigen::VectorXd b(size);
+  for (Eigen::Index i = 0; i < size; ++i) b[i] = d(rng);
+  return b;
+}
+
+// The block LDL^T against Eigen's scalar SimplicialLDLT on the same matrices:
+// the implicit matrix of the whole vessel, bent (so K has geometric terms),
+// then the same factor object re-analysed for a strip and back (storage reuse
+// must not leak the last pattern). Both solves agree to round-off, and the
+// block solution's residual is at the level of a direct solve.
+TEST(BlockLdlt, SolvesLikeEigensSimplicialLdltAcrossPatterns) {
+  const ClampedVessel v((MaterialDef()));
+  Points3 bent = v.model.rest_positions;
+  for (int i = 0; i < bent.cols(); ++i) {
+    if (!v.model.pinned[i]) bent(1, i) += 2e-3 * std::sin(3.14159 * bent(2, i) / v.def.length);
+  }
+  const MassSpringModel narrow = strip(v, 4e-3);
+  detail::BlockLdlt block;
+  detail::SystemMatrix system(v.model);
+  const MassSpringModel* models[] = {&v.model, &narrow, &v.model};
+  for (int pass = 0; pass < 3; ++pass) {
+    const MassSpringModel& m = *models[pass];
+    system.reset(m);
+    system.assemble(m, bent, 1.0, 1e-3, 1e-6);
+    block.analyze(system);
+    ASSERT_TRUE(block.factorize(system));
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> eigen(system.matrix());
+    ASSERT_EQ(eigen.info(), Eigen::Success);
+    const Eigen::VectorXd b = randomVector(system.matrix().rows(), 7 + pass);
+    Eigen::VectorXd x;
+    block.solve(b, x);
+    const Eigen::VectorXd x_eigen = eigen.solve(b);
+    const double residual = (system.matrix() * x - b).norm() / b.norm();
+    const double difference = (x - x_eigen).norm() / x_eigen.norm();
+    std::printf("pass %d: %d nodes, %lld L blocks, residual %.2e, |x - x_eigen| / |x_eigen| %.2e\n", pass, block.nodes(),
+                static_cast<long long>(block.factorBlocks()), residual, difference);
+    EXPECT_LT(residual, 1e-12);
+    EXPECT_LT(difference, 1e-11);
+  }
+}
+
+// A matrix that is not positive definite is refused, not silently inverted.
+TEST(BlockLdlt, RefusesAnIndefiniteMatrix) {
+  const ClampedVessel v((MaterialDef()));
+  detail::SystemMatrix system(v.model);
+  system.assemble(v.model, v.model.rest_positions, 1.0, 1e-3, 1e-6);
+  system.addToDiagonal(-2.0 * system.maxDiagonal());
+  detail::BlockLdlt block;
+  block.analyze(system);
+  EXPECT_FALSE(block.factorize(system));
+  EXPECT_FALSE(block.factorized());
+}
+
+// Runs `steps` 1 ms steps of a 20 mN point load and returns the final state.
+MassSpringState loadedRun(const ClampedVessel& v, const MassSpringModel& model, Integrator& integrator, int steps) {
+  MassSpringState state = makeState(model);
+  const Points3 normals = vertexNormals(v.mesh.vertices, v.mesh.triangles);
+  state.f_ext.col(v.midVertex()) = -0.02 * normals.col(v.midVertex());
+  for (int k = 0; k < steps; ++k) {
+    const StepReport r = integrator.step(model, state, 1e-3);
+    EXPECT_TRUE(r.stable && r.converged) << r.failure;
+  }
+  return state;
+}
+
+// reset() re-targets an integrator as if it were new, and prepare() computes
+// on its worker exactly what the first step would: both are bit-identical to
+// a freshly constructed integrator, for either implicit kind.
+TEST(Integrator, ResetAndPrepareGiveTheFreshIntegratorsResultBitForBit) {
+  const ClampedVessel v((MaterialDef()));
+  const MassSpringModel narrow = strip(v, 6e-3);
+  for (IntegratorKind kind : {IntegratorKind::kFastImplicit, IntegratorKind::kImplicitEuler}) {
+    IntegratorDef def;
+    def.kind = kind;
+    Integrator fresh(narrow, def);
+    const MassSpringState expected = loadedRun(v, narrow, fresh, 8);
+
+    Integrator reused(v.model, def);
+    loadedRun(v, v.model, reused, 2);  // factors of the whole vessel in its storage
+    reused.reset(narrow);
+    EXPECT_EQ(loadedRun(v, narrow, reused, 8).x, expected.x) << toString(kind);
+
+    Integrator prepared(v.model, def);
+    loadedRun(v, v.model, prepared, 2);
+    prepared.reset(narrow);
+    prepared.prepare(narrow, 1e-3);
+    EXPECT_EQ(loadedRun(v, narrow, prepared, 8).x, expected.x) << toString(kind);
+    EXPECT_GT((expected.x - narrow.rest_positions).norm(), 1e-6);  // it did move
+  }
+  Integrator integrator(v.model, IntegratorDef{});
+  EXPECT_THROW(integrator.prepare(v.model, 0.0), InputError);
+}
+
+// Fast implicit with one chord iteration reports the residual it started from
+// (the one after the chord step is not evaluated): from rest under a load f,
+// r(0) = -h f, so the reported residual is |f| (pinned rows excluded).
+TEST(Integrator, FastImplicitReportsTheResidualBeforeItsLastChordIteration) {
+  const ClampedVessel v((MaterialDef()));
+  IntegratorDef def;
+  def.kind = IntegratorKind::kFastImplicit;
+  Integrator integrator(v.model, def);
+  MassSpringState state = makeState(v.model);
+  const Points3 normals = vertexNormals(v.mesh.vertices, v.mesh.triangles);
+  state.f_ext.col(v.midVertex()) = -0.05 * normals.col(v.midVertex());
+  const StepReport r = integrator.step(v.model, state, 1e-3);
+  EXPECT_EQ(r.iterations, 1);
+  EXPECT_NEAR(r.residual, 0.05, 1e-12);
+  EXPECT_GT((state.x - v.model.rest_positions).norm(), 0.0);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <optional>
+#include <thread>
 
 namespace sutura::tissue {
 
@@ -96,15 +97,59 @@ struct Integrator::Impl {
   detail::SystemMatrix system;
   Points3 force;
   Points3 x_trial, v_trial;
-  Eigen::SimplicialLDLT<SparseMatrix> ldlt;
-  bool pattern_analyzed = false;
+  // Sparse LDL^T in 3x3 node blocks (detail/system_matrix.hpp): measured on the
+  // vessel's region systems against Eigen's scalar SimplicialLDLT, see
+  // docs/hybrid.md ("Where the time goes").
+  detail::BlockLdlt ldlt;
   bool factorised = false;
   MassSpringState saved;
   Eigen::VectorXd dv, r, delta, trial_dv;
   double last_rate = 0.0;
   // Fast implicit: the matrix M + h C0 + h^2 K0 at the rest configuration, factored once per h.
   std::optional<double> prefactored_h;
-  Eigen::SimplicialLDLT<SparseMatrix> prefactored;
+  bool prefactored_analyzed = false;
+  detail::BlockLdlt prefactored;
+
+  bool ldlt_analyzed = false;
+
+  // prepare()'s worker: it owns `system`, both factors and their flags until
+  // joined, and reads only its own copy of the model.
+  std::thread worker;
+  MassSpringModel prepared_model;
+  ~Impl() { join(); }
+  void join() {
+    if (worker.joinable()) worker.join();
+  }
+
+  // A new model (a rebuilt region): the pattern, factors and vectors keep their
+  // storage, so the first frame after a rebuild does not fault in fresh pages.
+  void reset(const MassSpringModel& model) {
+    join();
+    system.reset(model);
+    factorised = false;
+    ldlt_analyzed = false;
+    last_rate = 0.0;
+    prefactored_h.reset();
+    prefactored_analyzed = false;
+  }
+
+  // What the first implicit step on `model` does before its first solve and
+  // that does not depend on the state: the ordering and symbolic factor, and
+  // for fast implicit the rest matrix's numeric factor at substep h. The same
+  // code on the same inputs as in step(), so the values are bit-identical
+  // whichever thread computes them.
+  void prepareFor(const MassSpringModel& model, IntegratorKind kind, double h) {
+    if (kind == IntegratorKind::kFastImplicit) {
+      system.assemble(model, model.rest_positions, 1.0, h, h * h);
+      prefactored.analyze(system);
+      prefactored_analyzed = true;
+      // On failure prefactored_h stays unset: step() factors again and throws.
+      if (prefactored.factorize(system)) prefactored_h = h;
+    } else {
+      ldlt.analyze(system);  // the pattern only: step() assembles and factors at its state
+      ldlt_analyzed = true;
+    }
+  }
 };
 
 Integrator::Integrator(const MassSpringModel& model, const IntegratorDef& def) : def_(def), impl_(std::make_unique<Impl>(model)) {
@@ -119,6 +164,29 @@ Integrator::Integrator(const MassSpringModel& model, const IntegratorDef& def) :
   }
 }
 Integrator::~Integrator() = default;
+
+void Integrator::reset(const MassSpringModel& model) {
+  validate(model);
+  if (def_.kind == IntegratorKind::kSymplecticEuler) {
+    for (int i = 0; i < model.nodeCount(); ++i) {
+      if (!model.pinned[i] && !(model.mass[i] > 0)) {
+        throw InputError("integrator.kind", "symplectic_euler needs a positive mass on every free node (node " + std::to_string(i) + ")");
+      }
+    }
+  }
+  impl_->reset(model);
+}
+
+void Integrator::prepare(const MassSpringModel& model, double dt) {
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
+  if (def_.kind == IntegratorKind::kSymplecticEuler) return;
+  Impl& s = *impl_;
+  s.join();
+  s.prepared_model = model;
+  const IntegratorKind kind = def_.kind;
+  const double h = dt / def_.substeps;
+  s.worker = std::thread([&s, kind, h] { s.prepareFor(s.prepared_model, kind, h); });
+}
 Integrator::Integrator(Integrator&&) noexcept = default;
 Integrator& Integrator::operator=(Integrator&&) noexcept = default;
 
@@ -130,13 +198,14 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
   // The rollback copy and the solve vectors live in the scratch: after the
   // first step, assignment reuses their storage, so a step does not allocate.
   Impl& s = *impl_;
+  s.join();  // a prepare() still running: its factor is this step's
   s.saved = state;
   const MassSpringState& saved = s.saved;
   const int n = model.nodeCount();
   const double h = dt / def_.substeps;
   double contact_load = 0.0;
   for (const ContactSpring& c : contacts) contact_load += std::abs(c.force(state.x));
-  const double scale = std::max(loadScale(model, state.f_ext), contact_load);
+  const double load_scale = std::max(loadScale(model, state.f_ext), contact_load);
 
   for (int sub = 0; sub < def_.substeps; ++sub) {
     if (def_.kind == IntegratorKind::kSymplecticEuler) {
@@ -157,8 +226,9 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       const bool newton = def_.kind == IntegratorKind::kImplicitEuler || !contacts.empty();
       if (!newton && s.prefactored_h != h) {
         s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
-        s.prefactored.compute(s.system.matrix());
-        if (s.prefactored.info() != Eigen::Success) throw InputError("integrator", "rest matrix factorisation failed");
+        if (!s.prefactored_analyzed) s.prefactored.analyze(s.system);
+        s.prefactored_analyzed = true;
+        if (!s.prefactored.factorize(s.system)) throw InputError("integrator", "rest matrix factorisation failed");
         s.prefactored_h = h;
       }
       Eigen::VectorXd& dv = s.dv;
@@ -175,10 +245,20 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         return r.norm() / h;  // in newtons
       };
       double res = residual(dv);
+      // The first residual is the net force on the free nodes: in free motion
+      // after the loads are gone (a cut piece recoiling) it is all internal and
+      // the load scale alone would ask for 1e-9 of nothing; a thousandth of it
+      // keeps loaded steps as strict as before. Under kRoundOffForce (N) the
+      // residual is round-off of the spring forces (k |e| ulp ~ 1e-16 N per spring)
+      // and counts as converged: a body come to rest otherwise spent the whole
+      // iteration budget refactorising on noise.
+      constexpr double kRoundOffForce = 1e-13;
+      const double scale = std::max(load_scale, 1e-3 * res);
+      const double target = std::max(def_.newton_tolerance * scale, kRoundOffForce);
       const int max_iterations = newton ? def_.max_newton_iterations : def_.chord_iterations;
       int it = 0;
       double rate = s.last_rate;  // residual ratio of the last iteration
-      for (; it < max_iterations && (!newton || res > def_.newton_tolerance * scale); ++it) {
+      for (; it < max_iterations && (!newton || res > target); ++it) {
         Eigen::VectorXd& delta = s.delta;
         // Modified Newton: the tangent is re-linearised at the current iterate
         // whenever the last factorisation stops cutting the residual fourfold
@@ -189,23 +269,26 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         if (newton && refactor) {
           s.system.assemble(model, s.x_trial, 1.0, h, h * h);
           addContactStiffness(model, contacts, s.x_trial, h * h, s.system.mutableMatrix());
-          if (!s.pattern_analyzed) {
-            s.ldlt.analyzePattern(s.system.matrix());
-            s.pattern_analyzed = true;
-          }
-          s.ldlt.factorize(s.system.matrix());
+          if (!s.ldlt_analyzed) s.ldlt.analyze(s.system);  // first step on this pattern
+          s.ldlt_analyzed = true;
+          const bool ok = s.ldlt.factorize(s.system);
           s.factorised = true;
           ++report.factorisations;
-          if (s.ldlt.info() != Eigen::Success) {
+          if (!ok) {
             report.converged = false;
             report.failure = "tangent matrix factorisation failed";
             break;
           }
         }
-        if (newton) {
-          delta = -s.ldlt.solve(r);
-        } else {
-          delta = -s.prefactored.solve(r);
+        delta = -r;
+        (newton ? s.ldlt : s.prefactored).solveInPlace(delta);
+        if (!newton && it + 1 == max_iterations) {
+          // The last chord iteration: its residual would only be reported (a
+          // chord step takes no line search), so the force pass that measures
+          // it is skipped; the report carries the residual it started from.
+          dv += delta;
+          ++it;
+          break;
         }
         // Backtracking keeps Newton from overshooting on strongly nonlinear steps.
         double alpha = 1.0;
@@ -221,7 +304,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         res = trial;
       }
       s.last_rate = rate;
-      if (newton && res > def_.newton_tolerance * scale) {
+      if (newton && res > target) {
         report.converged = false;
         if (report.failure.empty()) report.failure = "Newton stopped at its iteration limit";
       }

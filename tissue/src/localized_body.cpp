@@ -304,8 +304,13 @@ struct LocalizedBody::Impl {
     // no pin still has stiffness from its springs; the implicit solve handles it.
     sub_state = makeState(sub);
     gather();
-    IntegratorDef def = idef;
-    integrator = std::make_unique<Integrator>(sub, def);
+    // The integrator is re-targeted, not rebuilt: its matrix and factors keep
+    // their (warm) storage across rebuilds.
+    if (integrator) {
+      integrator->reset(sub);
+    } else {
+      integrator = std::make_unique<Integrator>(sub, idef);
+    }
     ++report.rebuilds;
     report.rebuilt_this_step = true;
     report.vertices = region_count;
@@ -532,7 +537,12 @@ StepReport LocalizedBody::step(double dt) {
   const StepReport r = b.integrator->step(b.sub, b.sub_state, dt);
   if (r.stable) {
     b.scatter();
+    const int rebuilds = b.report.rebuilds;
     b.checkRegion();
+    // A region changed after this frame's solve: the new system's ordering and
+    // (fast implicit) rest factorisation start on a worker now, so they run
+    // while the caller is between frames instead of inside the next one.
+    if (b.report.rebuilds != rebuilds && b.sub.nodeCount() > 0) b.integrator->prepare(b.sub, dt);
   }
   return r;
 }

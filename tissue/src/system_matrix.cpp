@@ -1,10 +1,16 @@
 #include <sutura/tissue/detail/system_matrix.hpp>
 
+#include <Eigen/Cholesky>
+#include <Eigen/OrderingMethods>
+
 #include <algorithm>
 
 namespace sutura::tissue::detail {
 
-SystemMatrix::SystemMatrix(const MassSpringModel& model) : pinned_(model.pinned) {
+SystemMatrix::SystemMatrix(const MassSpringModel& model) { reset(model); }
+
+void SystemMatrix::reset(const MassSpringModel& model) {
+  pinned_.assign(model.pinned.begin(), model.pinned.end());
   const int n = model.nodeCount();
   // The block pattern straight from the elements, one sorted neighbour list per
   // block column (counting sort, then sort + unique per column). Going through
@@ -14,7 +20,8 @@ SystemMatrix::SystemMatrix(const MassSpringModel& model) : pinned_(model.pinned)
   // so they are left out: as explicit zeros the factorisation would still fill
   // in behind them (the LR boundary layer is pinned).
   const LinearSpringSet& ls = model.linear;
-  std::vector<int> count(n + 1, 0);
+  std::vector<int>& count = count_;
+  count.assign(n + 1, 0);
   auto forEachCoupling = [&](auto&& visit) {
     for (int i = 0; i < n; ++i) visit(i, i);
     for (int e = 0; e < model.springs.size(); ++e) {
@@ -43,14 +50,15 @@ SystemMatrix::SystemMatrix(const MassSpringModel& model) : pinned_(model.pinned)
   };
   forEachBlock([&](int, int b) { ++count[b + 1]; });
   for (int b = 0; b < n; ++b) count[b + 1] += count[b];
-  std::vector<int> rows(count[n]);
+  std::vector<int>& rows = rows_;
+  rows.resize(count[n]);
   {
-    std::vector<int> fill(count.begin(), count.end() - 1);
+    std::vector<int>& fill = fill_;
+    fill.assign(count.begin(), count.end() - 1);
     forEachBlock([&](int a, int b) { rows[fill[b]++] = a; });
   }
   neighbour_begin_.assign(n + 1, 0);
   neighbours_.clear();
-  neighbours_.reserve(rows.size() / 2);
   for (int b = 0; b < n; ++b) {
     auto first = rows.begin() + count[b], last = rows.begin() + count[b + 1];
     std::sort(first, last);
@@ -204,6 +212,175 @@ double SystemMatrix::maxDiagonal() const {
     for (int c = 0; c < 3; ++c) m = std::max(m, A_.valuePtr()[diagonal_[i] + c * stride_[i] + c]);
   }
   return m;
+}
+
+// ---------------------------------------------------------------------------
+// BlockLdlt
+
+namespace {
+
+using Block = Eigen::Matrix3d;
+using BlockMap = Eigen::Map<Eigen::Matrix3d>;
+using ConstBlockMap = Eigen::Map<const Eigen::Matrix3d>;
+
+// A 3x3 block of the system matrix: columns `stride` apart in the value array.
+Block gatherBlock(const double* values, int stride) {
+  Block m;
+  for (int c = 0; c < 3; ++c) {
+    for (int r = 0; r < 3; ++r) m(r, c) = values[c * stride + r];
+  }
+  return m;
+}
+
+}  // namespace
+
+void BlockLdlt::analyze(const SystemMatrix& a) {
+  const int n = static_cast<int>(a.diagonal_.size());
+  n_ = n;
+  analyzed_ = factorized_ = false;
+
+  // AMD on the node graph (full symmetric pattern, diagonal included).
+  graph_.resize(n, n);
+  graph_.resizeNonZeros(static_cast<Eigen::Index>(a.neighbours_.size()));
+  std::copy(a.neighbour_begin_.begin(), a.neighbour_begin_.end(), graph_.outerIndexPtr());
+  std::copy(a.neighbours_.begin(), a.neighbours_.end(), graph_.innerIndexPtr());
+  std::fill(graph_.valuePtr(), graph_.valuePtr() + graph_.nonZeros(), 1.0);
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> amd;
+  Eigen::internal::minimum_degree_ordering(graph_, amd);  // destroys graph_ (its workspace)
+  perm_.resize(n);
+  iperm_.resize(n);
+  for (int k = 0; k < n; ++k) perm_[k] = amd.indices()[k];
+  for (int k = 0; k < n; ++k) iperm_[perm_[k]] = k;
+
+  // Blocks of A above the diagonal, per new column, in the new numbering.
+  a_begin_.assign(n + 1, 0);
+  a_row_.clear();
+  a_offset_.clear();
+  a_diagonal_.resize(n);
+  const int* outer = a.A_.outerIndexPtr();
+  for (int k = 0; k < n; ++k) {
+    const int b = perm_[k];
+    for (int q = a.neighbour_begin_[b]; q < a.neighbour_begin_[b + 1]; ++q) {
+      const int i = iperm_[a.neighbours_[q]];
+      const int offset = outer[3 * b] + 3 * (q - a.neighbour_begin_[b]);
+      if (i < k) {
+        a_row_.push_back(i);
+        a_offset_.push_back(offset);
+      } else if (i == k) {
+        a_diagonal_[k] = offset;
+      }
+    }
+    a_begin_[k + 1] = static_cast<int>(a_row_.size());
+  }
+
+  // Elimination tree and, per row of L, its pattern (the row subtree of
+  // Liu / CSparse's ereach): each walk from a nonzero of A(:, k) up the tree
+  // to a node already seen is stacked before the earlier walks, so every
+  // column comes before its ancestors (the order the numeric phase needs).
+  parent_.assign(n, -1);
+  visited_.assign(n, -1);
+  std::vector<int>& counts = l_begin_;
+  counts.assign(n + 1, 0);
+  r_begin_.assign(n + 1, 0);
+  r_column_.clear();
+  std::vector<int> stack(n), path(n);
+  for (int k = 0; k < n; ++k) {
+    visited_[k] = k;
+    int top = n;
+    for (int p = a_begin_[k]; p < a_begin_[k + 1]; ++p) {
+      int len = 0;
+      for (int i = a_row_[p]; visited_[i] != k; i = parent_[i]) {
+        if (parent_[i] == -1) parent_[i] = k;
+        visited_[i] = k;
+        path[len++] = i;
+      }
+      while (len > 0) stack[--top] = path[--len];
+    }
+    for (int t = top; t < n; ++t) {
+      r_column_.push_back(stack[t]);
+      ++counts[stack[t] + 1];
+    }
+    r_begin_[k + 1] = static_cast<int>(r_column_.size());
+  }
+  for (int j = 0; j < n; ++j) counts[j + 1] += counts[j];  // now l_begin_
+  const int nnz = l_begin_[n];
+  l_row_.resize(nnz);
+  r_slot_.resize(r_column_.size());
+  {
+    std::vector<int>& fill = stack;  // reused: next free slot per column
+    std::copy(l_begin_.begin(), l_begin_.end() - 1, fill.begin());
+    for (int k = 0; k < n; ++k) {
+      for (int p = r_begin_[k]; p < r_begin_[k + 1]; ++p) {
+        const int slot = fill[r_column_[p]]++;
+        l_row_[slot] = k;
+        r_slot_[p] = slot;
+      }
+    }
+  }
+  l_value_.resize(9 * static_cast<std::size_t>(nnz));
+  d_inverse_.resize(9 * static_cast<std::size_t>(n));
+  work_.assign(9 * static_cast<std::size_t>(n), 0.0);
+  x_.resize(3 * static_cast<std::size_t>(n));
+  analyzed_ = true;
+}
+
+bool BlockLdlt::factorize(const SystemMatrix& a) {
+  factorized_ = false;
+  const double* values = a.A_.valuePtr();
+  double* work = work_.data();
+  double* lx = l_value_.data();
+  for (int k = 0; k < n_; ++k) {
+    const int stride = a.stride_[perm_[k]];
+    // Column k of A above the diagonal, scattered into the work blocks.
+    for (int p = a_begin_[k]; p < a_begin_[k + 1]; ++p) BlockMap(work + 9 * a_row_[p]) = gatherBlock(values + a_offset_[p], stride);
+    Block d = gatherBlock(values + a_diagonal_[k], stride);
+    // Row k of L by a sparse unit-lower solve: w_j = work_j, then every entry
+    // already in column j (rows < k) takes L(r, j) w_j off its row's work
+    // block; L(k, j) = w_j^T D_j^-1 and D_k = A_kk - sum_j L(k, j) w_j.
+    for (int p = r_begin_[k]; p < r_begin_[k + 1]; ++p) {
+      const int j = r_column_[p];
+      const int slot = r_slot_[p];
+      BlockMap wj(work + 9 * j);
+      const Block w = wj;
+      wj.setZero();
+      for (int q = l_begin_[j]; q < slot; ++q) BlockMap(work + 9 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * w;
+      const Block l = w.transpose() * ConstBlockMap(d_inverse_.data() + 9 * j);
+      BlockMap(lx + 9 * slot) = l;
+      d.noalias() -= l * w;
+    }
+    // D_k is symmetric in exact arithmetic; its Cholesky both tests positive
+    // definiteness (every matrix factored here is SPD: M + hC + h^2 K with K
+    // the PSD tangent) and gives the inverse.
+    const Block sym = 0.5 * (d + d.transpose());
+    Eigen::LLT<Block> llt(sym);
+    if (llt.info() != Eigen::Success || !(llt.matrixLLT().diagonal().minCoeff() > 0.0)) return false;
+    BlockMap(d_inverse_.data() + 9 * k) = llt.solve(Block::Identity());
+  }
+  factorized_ = true;
+  return true;
+}
+
+void BlockLdlt::solveInPlace(Eigen::Ref<Eigen::VectorXd> b) const {
+  using Vec = Eigen::Vector3d;
+  using VecMap = Eigen::Map<Vec>;
+  using ConstVecMap = Eigen::Map<const Vec>;
+  double* x = x_.data();
+  const double* lx = l_value_.data();
+  for (int k = 0; k < n_; ++k) VecMap(x + 3 * k) = b.segment<3>(3 * perm_[k]);
+  // L y = b, column by column.
+  for (int j = 0; j < n_; ++j) {
+    const Vec xj = ConstVecMap(x + 3 * j);
+    for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) VecMap(x + 3 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * xj;
+  }
+  // D z = y.
+  for (int j = 0; j < n_; ++j) VecMap(x + 3 * j) = ConstBlockMap(d_inverse_.data() + 9 * j) * ConstVecMap(x + 3 * j);
+  // L^T x = z, column j gathering its rows.
+  for (int j = n_ - 1; j >= 0; --j) {
+    Vec xj = ConstVecMap(x + 3 * j);
+    for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) xj.noalias() -= ConstBlockMap(lx + 9 * q).transpose() * ConstVecMap(x + 3 * l_row_[q]);
+    VecMap(x + 3 * j) = xj;
+  }
+  for (int k = 0; k < n_; ++k) b.segment<3>(3 * perm_[k]) = ConstVecMap(x + 3 * k);
 }
 
 }  // namespace sutura::tissue::detail

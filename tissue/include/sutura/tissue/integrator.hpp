@@ -40,7 +40,10 @@ struct StepReport {
   bool converged = true;     // implicit: residual under tolerance within the iteration limit
   int iterations = 0;        // Newton / chord iterations, summed over substeps
   int factorisations = 0;    // tangent matrix factorisations (implicit Euler)
-  double residual = 0.0;     // N, force residual norm of the last substep
+  // N, force residual norm of the last substep: after its last iteration for
+  // implicit Euler; for fast implicit, before its last chord iteration (the
+  // residual after it is not evaluated, which saves one force pass a substep).
+  double residual = 0.0;
   double residual_relative = 0.0;  // residual / load scale
   std::string failure;       // why `stable` or `converged` is false
 };
@@ -84,6 +87,24 @@ class Integrator {
   StepReport step(const MassSpringModel& model, MassSpringState& state, double dt,
                   std::span<const ContactSpring> contacts = {});
   const IntegratorDef& def() const { return def_; }
+
+  // Re-targets the integrator to another model (a rebuilt localization region)
+  // as if newly constructed for it, but keeping the storage of its matrix,
+  // factors and scratch: a region no larger than the last reuses warm pages.
+  // @throws InputError as the constructor does.
+  void reset(const MassSpringModel& model);
+
+  // Starts, on a worker thread, what the first step on `model` with this dt
+  // would do before its first solve and that does not depend on the state:
+  // the ordering and symbolic factorisation, and for fast implicit the rest
+  // matrix's factorisation. The next step (or reset, or destruction) waits for
+  // it. The values are those step() would compute itself, so results do not
+  // depend on the thread's timing; what moves out of the frame is whatever
+  // the worker finishes while the caller does other work or waits for its
+  // next frame. The model is copied; the next step must be on the same model.
+  // @throws InputError on a non-positive dt; a failed rest factorisation is
+  // reported by the next step, as without prepare().
+  void prepare(const MassSpringModel& model, double dt);
 
  private:
   struct Impl;

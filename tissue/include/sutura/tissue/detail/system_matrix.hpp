@@ -14,9 +14,16 @@
 
 namespace sutura::tissue::detail {
 
+class BlockLdlt;
+
 class SystemMatrix {
  public:
   explicit SystemMatrix(const MassSpringModel& model);
+
+  // Re-targets the matrix to another model (a rebuilt region): a new pattern in
+  // the storage already held, so a rebuild no larger than the last touches no
+  // fresh pages (~5 us each on this machine).
+  void reset(const MassSpringModel& model);
 
   // A = mass_scale M + damping_scale C(x) + stiffness_scale K(x); rows and
   // columns of pinned nodes are identity. K is the PSD tangent of
@@ -35,6 +42,7 @@ class SystemMatrix {
   Eigen::SparseMatrix<double>& mutableMatrix() { return A_; }
 
  private:
+  friend class BlockLdlt;
   // A 3x3 block (a, b) lives at values[slot + c * stride_[b] + r] for column c,
   // row r: the three scalar columns of node b have the same length (3 per
   // neighbour), so one offset per block is enough.
@@ -52,6 +60,59 @@ class SystemMatrix {
   std::vector<std::array<BlockSlot, 16>> bending_;  // (p, q) at 4 p + q
   std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q, -1 for an unused node
   std::vector<std::uint8_t> pinned_;
+  std::vector<int> count_, rows_, fill_;  // pattern scratch, kept for the next reset
+};
+
+// Sparse LDL^T of a SystemMatrix in 3x3 node blocks: L unit block-lower
+// triangular, D block diagonal. Every node's three scalar rows share one
+// pattern, so ordering (AMD on the node graph), elimination tree and symbolic
+// factor are computed on a graph 9x smaller than the scalar one, and each
+// stored index carries a dense 3x3 block: the back-substitution reads one index
+// per 9 values, where a scalar simplicial factor reads one per value.
+// The symbolic phase also records, for every row of L, its pattern in
+// topological order and where each entry goes, so a refactorisation is pure
+// arithmetic. Storage is reused across analyze() calls.
+class BlockLdlt {
+ public:
+  // Ordering and symbolic factor of `a`'s pattern.
+  void analyze(const SystemMatrix& a);
+  // Numeric factor of `a` (same pattern as analyzed). False if a pivot block
+  // is not positive definite (the system matrices here are SPD).
+  bool factorize(const SystemMatrix& a);
+  // x <- A^-1 x.
+  void solveInPlace(Eigen::Ref<Eigen::VectorXd> x) const;
+  // out = A^-1 b (out may not alias b).
+  void solve(const Eigen::VectorXd& b, Eigen::VectorXd& out) const {
+    out = b;
+    solveInPlace(out);
+  }
+  bool analyzed() const { return analyzed_; }
+  bool factorized() const { return factorized_; }
+  int nodes() const { return n_; }
+  std::int64_t factorBlocks() const { return static_cast<std::int64_t>(l_row_.size()); }
+  // 3x3 block multiply-subtracts in one factorisation (its cost, ~27 FMA each).
+  std::int64_t factorUpdates() const {
+    std::int64_t u = 0;
+    for (std::size_t p = 0; p < r_column_.size(); ++p) u += r_slot_[p] - l_begin_[r_column_[p]];
+    return u;
+  }
+
+ private:
+  int n_ = 0;
+  bool analyzed_ = false, factorized_ = false;
+  std::vector<int> perm_, iperm_;  // perm_[new] = old node, iperm_[old] = new
+  std::vector<int> parent_, visited_;
+  std::vector<int> l_begin_, l_row_;   // strictly lower L by block columns (new indices)
+  std::vector<double> l_value_;        // 9 per block, column major
+  std::vector<double> d_inverse_;      // 9 per node, D_k^-1
+  // Per new column k: the blocks of A above the diagonal (new row, value offset, stride).
+  std::vector<int> a_begin_, a_row_, a_offset_;
+  std::vector<int> a_diagonal_;        // value offset of A(k, k)
+  // Per row k of L: its column pattern in topological order and each entry's slot in l_value_.
+  std::vector<int> r_begin_, r_column_, r_slot_;
+  std::vector<double> work_;           // 9 per node, zero between rows
+  mutable std::vector<double> x_;      // 3 per node, permuted solve vector
+  Eigen::SparseMatrix<double, Eigen::ColMajor, int> graph_;  // node graph for AMD
 };
 
 }  // namespace sutura::tissue::detail
