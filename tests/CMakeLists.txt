@@ -12,7 +12,12 @@ foreach(module collision tissue suture tools engine)
     target_include_directories(test_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(test_${module} PRIVATE
       SUTURA_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SUTURA_BINARY_DIR="${PROJECT_BINARY_DIR}")
-    gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+    # Tests whose suite name ends in "Soak" are long runs (random sweeps):
+    # labelled `long`, left out of scripts/test (ctest -LE long); run them with
+    # `ctest -L long` (docs/testing.md).
+    gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 TEST_FILTER "-*Soak.*" PROPERTIES LABELS ${module})
+    gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 TEST_FILTER "*Soak.*" PROPERTIES LABELS long
+                         TIMEOUT 3600)
   endif()
 endforeach()
 

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <random>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -240,6 +242,118 @@ TEST(CutScene, FrictionVanishesAtRest) {
   EXPECT_GT(moving, 10);
   EXPECT_GT(resting, 50);
 }
+
+// A scalpel following the given keyframes (tool origin, quaternion w x y z) on
+// the short vessel; every run checks the per-step invariants of runCut.
+std::string pathScene(const std::vector<std::pair<double, std::array<double, 7>>>& keys, double duration) {
+  std::string k;
+  for (const auto& [t, q] : keys) {
+    char buf[256];
+    std::snprintf(buf, sizeof buf, R"(%s{"time": %.17g, "position": [%.17g, %.17g, %.17g], "orientation": [%.17g, %.17g, %.17g, %.17g]})",
+                  k.empty() ? "" : ", ", t, q[0], q[1], q[2], q[3], q[4], q[5], q[6]);
+    k += buf;
+  }
+  char buf[1024];
+  std::snprintf(buf, sizeof buf, R"({
+    "tissue": {"mesh": {"vessel": {"radius": 3.0e-3, "length": 20.0e-3, "rings": 19, "around": 20}},
+               "integrator": {"kind": "implicit_euler", "newton_tolerance": 1e-6},
+               "pins": [{"kind": "ends"}]},
+    "duration": %.17g,
+    "tools": [{"kind": "scalpel", "mode": "kinematic", "keyframes": [)",
+                duration);
+  return std::string(buf) + k + R"(]}], "contact": {"mode": "implicit", "stiffness": 3000.0},
+    "cutting": {"fracture_threshold": 0.03, "friction": 0.01}})";
+}
+
+struct PathRun {
+  int fractures = 0, edits = 0, components = 1;
+  bool finite = true;
+};
+
+PathRun runPath(const std::string& json, double duration) {
+  World world = World::fromSceneJson(json);
+  const double mass0 = world.totalMass();
+  const std::size_t triangles0 = world.renderData().triangles->size();
+  PathRun out;
+  for (int k = 0; k < static_cast<int>(std::lround(duration / 1e-3)); ++k) {
+    if (!world.step()) break;
+    const RenderData r = world.renderData();
+    out.finite = out.finite && r.positions->allFinite();
+    const CutReadout c = world.cutting();
+    if (c.edited_this_step) {
+      EXPECT_EQ(r.triangles->size(), triangles0);
+      EXPECT_NEAR(world.totalMass(), mass0, 1e-12 * mass0);
+      tissue::MeshCheckOptions open;
+      open.require_closed = false;
+      EXPECT_NO_THROW(tissue::validateMesh(tissue::TriangleMesh{*r.positions, *r.triangles}, "cut mesh", open));
+    }
+    out.fractures = c.fractures;
+    out.edits = c.edits;
+    out.components = c.components;
+  }
+  EXPECT_FALSE(world.halted());
+  return out;
+}
+
+// Paths the cut must survive: in, out and in again (two incision starts); back
+// up along its own cut (no new fracture); a blade resting inside the tissue
+// (zero-length sweeps); a cut through a cap.
+TEST(CutScene, AwkwardPathsKeepEveryInvariant) {
+  const std::array<double, 4> q = {1, 0, 0, 0};
+  auto key = [&](double t, double x, double y, double z) {
+    return std::pair<double, std::array<double, 7>>{t, {x, y, z, q[0], q[1], q[2], q[3]}};
+  };
+  // In to the axis, out, moved along the vessel, in again.
+  {
+    const PathRun r = runPath(pathScene({key(0, -12e-3, 5.6e-3, 7.25e-3), key(0.12, -12e-3, 2.0e-3, 7.25e-3),
+                                         key(0.24, -12e-3, 5.6e-3, 7.25e-3), key(0.3, -12e-3, 5.6e-3, 13.25e-3),
+                                         key(0.42, -12e-3, 2.0e-3, 13.25e-3)},
+                                        0.45),
+                              0.45);
+    EXPECT_EQ(r.fractures, 2);
+    EXPECT_TRUE(r.finite);
+  }
+  // Down, then back up along the same cut, then down again: one incision.
+  {
+    const PathRun r = runPath(pathScene({key(0, -12e-3, 5.6e-3, 10.25e-3), key(0.12, -12e-3, 2.5e-3, 10.25e-3),
+                                         key(0.2, -12e-3, 4.5e-3, 10.25e-3), key(0.3, -12e-3, 2.5e-3, 10.25e-3)},
+                                        0.32),
+                              0.32);
+    EXPECT_GE(r.fractures, 1);
+    EXPECT_TRUE(r.finite);
+  }
+  // Resting with the edge inside the wall: the sweeps have zero length.
+  {
+    const PathRun r = runPath(pathScene({key(0, -12e-3, 5.6e-3, 10.25e-3), key(0.1, -12e-3, 3.5e-3, 10.25e-3)}, 0.2), 0.2);
+    EXPECT_TRUE(r.finite);
+  }
+  // Across the cap at z = 0 (pinned ring, cap triangles), blade normal along x.
+  {
+    const double s = std::sqrt(0.5);
+    const PathRun r = runPath(pathScene({{0.0, {0.0, 5.6e-3, -10e-3, s, 0, -s, 0}}, {0.25, {0.0, -4.0e-3, -10e-3, s, 0, -s, 0}}}, 0.3), 0.3);
+    EXPECT_TRUE(r.finite);
+  }
+}
+
+// Random blade paths (fixed seeds): random height, tilt about the vessel axis
+// and drift along it. Every invariant after every edit, never NaN. A longer
+// sweep of seeds is the `long` variant below.
+void randomPaths(int first_seed, int count) {
+  for (int seed = first_seed; seed < first_seed + count; ++seed) {
+    std::mt19937_64 rng(static_cast<std::uint64_t>(seed));
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const double tilt = (u(rng) - 0.5) * 0.6;  // rad, about z
+    const double z0 = 6e-3 + 8e-3 * u(rng), dz = (u(rng) - 0.5) * 2e-3;
+    const double depth = 1e-3 + 6e-3 * u(rng);
+    const std::array<double, 7> a = {-12e-3, 5.6e-3, z0, std::cos(tilt / 2), 0, 0, std::sin(tilt / 2)};
+    const std::array<double, 7> b = {-12e-3, 5.6e-3 - depth, z0 + dz, std::cos(tilt / 2), 0, 0, std::sin(tilt / 2)};
+    const PathRun r = runPath(pathScene({{0.0, a}, {0.25, b}}, 0.28), 0.28);
+    EXPECT_TRUE(r.finite) << "seed " << seed;
+  }
+}
+
+TEST(CutScene, RandomBladePathsKeepEveryInvariant) { randomPaths(1, 3); }
+TEST(CutSceneSoak, ManyRandomBladePathsKeepEveryInvariant) { randomPaths(100, 60); }
 
 TEST(CutScene, SceneErrorsNameTheField) {
   auto whereOf = [](const std::string& json) {
