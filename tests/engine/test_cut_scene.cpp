@@ -355,6 +355,21 @@ void randomPaths(int first_seed, int count) {
 TEST(CutScene, RandomBladePathsKeepEveryInvariant) { randomPaths(1, 3); }
 TEST(CutSceneSoak, ManyRandomBladePathsKeepEveryInvariant) { randomPaths(100, 60); }
 
+// The shipped cut scenes load, and the short one runs to two pieces.
+TEST(CutScene, ShippedScenesLoadAndTransect) {
+  const std::string dir = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/";
+  for (const char* name : {"cut.json", "transect.json"}) {
+    World world = World::fromSceneFile(dir + name);
+    EXPECT_TRUE(world.cutting().active) << name;
+    for (int k = 0; k < 5; ++k) ASSERT_TRUE(world.step()) << name;
+  }
+  World world = World::fromSceneFile(dir + "cut_short.json");
+  while (world.time() < world.scene().duration - 1e-9 && world.step()) {
+  }
+  EXPECT_EQ(world.cutting().components, 2);
+  EXPECT_EQ(world.cutting().fractures, 1);
+}
+
 TEST(CutScene, SceneErrorsNameTheField) {
   auto whereOf = [](const std::string& json) {
     try {
