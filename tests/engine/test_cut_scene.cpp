@@ -275,8 +275,12 @@ PathRun runPath(const std::string& json, double duration) {
   const double mass0 = world.totalMass();
   const std::size_t triangles0 = world.renderData().triangles->size();
   PathRun out;
+  std::string why;
   for (int k = 0; k < static_cast<int>(std::lround(duration / 1e-3)); ++k) {
-    if (!world.step()) break;
+    const bool ok = world.step();
+    for (const Event& e : world.takeEvents())
+      if (e.kind == EventKind::kInstability) why += e.detail;
+    if (!ok) break;
     const RenderData r = world.renderData();
     out.finite = out.finite && r.positions->allFinite();
     const CutReadout c = world.cutting();
@@ -291,7 +295,7 @@ PathRun runPath(const std::string& json, double duration) {
     out.edits = c.edits;
     out.components = c.components;
   }
-  EXPECT_FALSE(world.halted());
+  EXPECT_FALSE(world.halted()) << why;
   return out;
 }
 
@@ -347,12 +351,14 @@ void randomPaths(int first_seed, int count) {
     const double depth = 1e-3 + 6e-3 * u(rng);
     const std::array<double, 7> a = {-12e-3, 5.6e-3, z0, std::cos(tilt / 2), 0, 0, std::sin(tilt / 2)};
     const std::array<double, 7> b = {-12e-3, 5.6e-3 - depth, z0 + dz, std::cos(tilt / 2), 0, 0, std::sin(tilt / 2)};
+    SCOPED_TRACE("seed " + std::to_string(seed));
     const PathRun r = runPath(pathScene({{0.0, a}, {0.25, b}}, 0.28), 0.28);
-    EXPECT_TRUE(r.finite) << "seed " << seed;
+    EXPECT_TRUE(r.finite);
   }
 }
 
 TEST(CutScene, RandomBladePathsKeepEveryInvariant) { randomPaths(1, 3); }
+// Measured: seeds 125 and 126 of this sweep halt (docs/cutting.md, Limits).
 TEST(CutSceneSoak, ManyRandomBladePathsKeepEveryInvariant) { randomPaths(100, 60); }
 
 // The shipped cut scenes load, and the short one runs to two pieces.
