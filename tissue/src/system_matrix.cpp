@@ -318,7 +318,7 @@ void BlockLdlt::analyze(const SystemMatrix& a) {
     }
   }
   l_value_.resize(9 * static_cast<std::size_t>(nnz));
-  d_inverse_.resize(9 * static_cast<std::size_t>(n));
+  pivot_.resize(9 * static_cast<std::size_t>(n));
   work_.assign(9 * static_cast<std::size_t>(n), 0.0);
   x_.resize(3 * static_cast<std::size_t>(n));
   analyzed_ = true;
@@ -334,27 +334,30 @@ bool BlockLdlt::factorize(const SystemMatrix& a) {
     // Column k of A above the diagonal, scattered into the work blocks.
     for (int p = a_begin_[k]; p < a_begin_[k + 1]; ++p) BlockMap(work + 9 * a_row_[p]) = gatherBlock(values + a_offset_[p], stride);
     Block d = gatherBlock(values + a_diagonal_[k], stride);
-    // Row k of L by a sparse unit-lower solve: w_j = work_j, then every entry
-    // already in column j (rows < k) takes L(r, j) w_j off its row's work
-    // block; L(k, j) = w_j^T D_j^-1 and D_k = A_kk - sum_j L(k, j) w_j.
+    // Row k of G by a sparse block-lower solve G(0:k, 0:k) G(k, 0:k)^T = A(0:k, k):
+    // y_j = C_j^-1 (work_j), G(k, j) = y_j^T, then every entry already in
+    // column j (rows < k) takes G(r, j) y_j off its row's work block, and
+    // C_k C_k^T = A_kk - sum_j y_j^T y_j. Triangular solves with the pivot
+    // blocks, not their inverses: an explicit 3x3 inverse lost digits on a
+    // stiff contact (k = 3000 N/m against a ~20 N/m wall), enough to move a
+    // settled contact scene off its equilibrium.
     for (int p = r_begin_[k]; p < r_begin_[k + 1]; ++p) {
       const int j = r_column_[p];
       const int slot = r_slot_[p];
       BlockMap wj(work + 9 * j);
-      const Block w = wj;
+      Block y = wj;
       wj.setZero();
-      for (int q = l_begin_[j]; q < slot; ++q) BlockMap(work + 9 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * w;
-      const Block l = w.transpose() * ConstBlockMap(d_inverse_.data() + 9 * j);
-      BlockMap(lx + 9 * slot) = l;
-      d.noalias() -= l * w;
+      ConstBlockMap(pivot_.data() + 9 * j).triangularView<Eigen::Lower>().solveInPlace(y);
+      for (int q = l_begin_[j]; q < slot; ++q) BlockMap(work + 9 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * y;
+      BlockMap(lx + 9 * slot) = y.transpose();
+      d.noalias() -= y.transpose() * y;
     }
     // D_k is symmetric in exact arithmetic; its Cholesky both tests positive
     // definiteness (every matrix factored here is SPD: M + hC + h^2 K with K
-    // the PSD tangent) and gives the inverse.
-    const Block sym = 0.5 * (d + d.transpose());
-    Eigen::LLT<Block> llt(sym);
+    // the PSD tangent) and is the pivot block.
+    Eigen::LLT<Block> llt(0.5 * (d + d.transpose()));
     if (llt.info() != Eigen::Success || !(llt.matrixLLT().diagonal().minCoeff() > 0.0)) return false;
-    BlockMap(d_inverse_.data() + 9 * k) = llt.solve(Block::Identity());
+    BlockMap(pivot_.data() + 9 * k) = llt.matrixL();
   }
   factorized_ = true;
   return true;
@@ -367,17 +370,18 @@ void BlockLdlt::solveInPlace(Eigen::Ref<Eigen::VectorXd> b) const {
   double* x = x_.data();
   const double* lx = l_value_.data();
   for (int k = 0; k < n_; ++k) VecMap(x + 3 * k) = b.segment<3>(3 * perm_[k]);
-  // L y = b, column by column.
+  // G y = b, column by column.
   for (int j = 0; j < n_; ++j) {
-    const Vec xj = ConstVecMap(x + 3 * j);
-    for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) VecMap(x + 3 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * xj;
+    VecMap xj(x + 3 * j);
+    ConstBlockMap(pivot_.data() + 9 * j).triangularView<Eigen::Lower>().solveInPlace(xj);
+    const Vec yj = xj;
+    for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) VecMap(x + 3 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * yj;
   }
-  // D z = y.
-  for (int j = 0; j < n_; ++j) VecMap(x + 3 * j) = ConstBlockMap(d_inverse_.data() + 9 * j) * ConstVecMap(x + 3 * j);
-  // L^T x = z, column j gathering its rows.
+  // G^T x = y, column j gathering its rows.
   for (int j = n_ - 1; j >= 0; --j) {
     Vec xj = ConstVecMap(x + 3 * j);
     for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) xj.noalias() -= ConstBlockMap(lx + 9 * q).transpose() * ConstVecMap(x + 3 * l_row_[q]);
+    ConstBlockMap(pivot_.data() + 9 * j).transpose().triangularView<Eigen::Upper>().solveInPlace(xj);
     VecMap(x + 3 * j) = xj;
   }
   for (int k = 0; k < n_; ++k) b.segment<3>(3 * perm_[k]) = ConstVecMap(x + 3 * k);

@@ -63,8 +63,9 @@ class SystemMatrix {
   std::vector<int> count_, rows_, fill_;  // pattern scratch, kept for the next reset
 };
 
-// Sparse LDL^T of a SystemMatrix in 3x3 node blocks: L unit block-lower
-// triangular, D block diagonal. Every node's three scalar rows share one
+// Sparse block Cholesky of a SystemMatrix in 3x3 node blocks, A = G G^T with
+// G block-lower triangular and lower-triangular pivot blocks C_k (the LDL^T
+// A = L D L^T with D_k = C_k C_k^T, G = L C). Every node's three scalar rows share one
 // pattern, so ordering (AMD on the node graph), elimination tree and symbolic
 // factor are computed on a graph 9x smaller than the scalar one, and each
 // stored index carries a dense 3x3 block: the back-substitution reads one index
@@ -102,9 +103,9 @@ class BlockLdlt {
   bool analyzed_ = false, factorized_ = false;
   std::vector<int> perm_, iperm_;  // perm_[new] = old node, iperm_[old] = new
   std::vector<int> parent_, visited_;
-  std::vector<int> l_begin_, l_row_;   // strictly lower L by block columns (new indices)
+  std::vector<int> l_begin_, l_row_;   // strictly lower G by block columns (new indices)
   std::vector<double> l_value_;        // 9 per block, column major
-  std::vector<double> d_inverse_;      // 9 per node, D_k^-1
+  std::vector<double> pivot_;          // 9 per node: C_k, lower triangular, D_k = C_k C_k^T
   // Per new column k: the blocks of A above the diagonal (new row, value offset, stride).
   std::vector<int> a_begin_, a_row_, a_offset_;
   std::vector<int> a_diagonal_;        // value offset of A(k, k)
