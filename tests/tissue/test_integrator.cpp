@@ -198,10 +198,10 @@ MassSpringState loadedRun(const ClampedVessel& v, const MassSpringModel& model, 
   return state;
 }
 
-// reset() re-targets an integrator as if it were new, and prepare() computes
-// on its worker exactly what the first step would: both are bit-identical to
-// a freshly constructed integrator, for either implicit kind.
-TEST(Integrator, ResetAndPrepareGiveTheFreshIntegratorsResultBitForBit) {
+// reset() re-targets an integrator as if it were new: after stepping another
+// (larger) model, its reused storage gives the fresh integrator's result bit
+// for bit, for either implicit kind.
+TEST(Integrator, ResetGivesTheFreshIntegratorsResultBitForBit) {
   const ClampedVessel v((MaterialDef()));
   const MassSpringModel narrow = strip(v, 6e-3);
   for (IntegratorKind kind : {IntegratorKind::kFastImplicit, IntegratorKind::kImplicitEuler}) {
@@ -209,21 +209,13 @@ TEST(Integrator, ResetAndPrepareGiveTheFreshIntegratorsResultBitForBit) {
     def.kind = kind;
     Integrator fresh(narrow, def);
     const MassSpringState expected = loadedRun(v, narrow, fresh, 8);
+    EXPECT_GT((expected.x - narrow.rest_positions).norm(), 1e-6);  // it did move
 
     Integrator reused(v.model, def);
     loadedRun(v, v.model, reused, 2);  // factors of the whole vessel in its storage
     reused.reset(narrow);
     EXPECT_EQ(loadedRun(v, narrow, reused, 8).x, expected.x) << toString(kind);
-
-    Integrator prepared(v.model, def);
-    loadedRun(v, v.model, prepared, 2);
-    prepared.reset(narrow);
-    prepared.prepare(narrow, 1e-3);
-    EXPECT_EQ(loadedRun(v, narrow, prepared, 8).x, expected.x) << toString(kind);
-    EXPECT_GT((expected.x - narrow.rest_positions).norm(), 1e-6);  // it did move
   }
-  Integrator integrator(v.model, IntegratorDef{});
-  EXPECT_THROW(integrator.prepare(v.model, 0.0), InputError);
 }
 
 // Fast implicit with one chord iteration reports the residual it started from

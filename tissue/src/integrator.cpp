@@ -6,7 +6,6 @@
 
 #include <cmath>
 #include <optional>
-#include <thread>
 
 namespace sutura::tissue {
 
@@ -101,6 +100,7 @@ struct Integrator::Impl {
   // vessel's region systems against Eigen's scalar SimplicialLDLT, see
   // docs/hybrid.md ("Where the time goes").
   detail::BlockLdlt ldlt;
+  bool ldlt_analyzed = false;
   bool factorised = false;
   MassSpringState saved;
   Eigen::VectorXd dv, r, delta, trial_dv;
@@ -110,45 +110,15 @@ struct Integrator::Impl {
   bool prefactored_analyzed = false;
   detail::BlockLdlt prefactored;
 
-  bool ldlt_analyzed = false;
-
-  // prepare()'s worker: it owns `system`, both factors and their flags until
-  // joined, and reads only its own copy of the model.
-  std::thread worker;
-  MassSpringModel prepared_model;
-  ~Impl() { join(); }
-  void join() {
-    if (worker.joinable()) worker.join();
-  }
-
   // A new model (a rebuilt region): the pattern, factors and vectors keep their
   // storage, so the first frame after a rebuild does not fault in fresh pages.
   void reset(const MassSpringModel& model) {
-    join();
     system.reset(model);
     factorised = false;
     ldlt_analyzed = false;
     last_rate = 0.0;
     prefactored_h.reset();
     prefactored_analyzed = false;
-  }
-
-  // What the first implicit step on `model` does before its first solve and
-  // that does not depend on the state: the ordering and symbolic factor, and
-  // for fast implicit the rest matrix's numeric factor at substep h. The same
-  // code on the same inputs as in step(), so the values are bit-identical
-  // whichever thread computes them.
-  void prepareFor(const MassSpringModel& model, IntegratorKind kind, double h) {
-    if (kind == IntegratorKind::kFastImplicit) {
-      system.assemble(model, model.rest_positions, 1.0, h, h * h);
-      prefactored.analyze(system);
-      prefactored_analyzed = true;
-      // On failure prefactored_h stays unset: step() factors again and throws.
-      if (prefactored.factorize(system)) prefactored_h = h;
-    } else {
-      ldlt.analyze(system);  // the pattern only: step() assembles and factors at its state
-      ldlt_analyzed = true;
-    }
   }
 };
 
@@ -176,17 +146,6 @@ void Integrator::reset(const MassSpringModel& model) {
   }
   impl_->reset(model);
 }
-
-void Integrator::prepare(const MassSpringModel& model, double dt) {
-  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
-  if (def_.kind == IntegratorKind::kSymplecticEuler) return;
-  Impl& s = *impl_;
-  s.join();
-  s.prepared_model = model;
-  const IntegratorKind kind = def_.kind;
-  const double h = dt / def_.substeps;
-  s.worker = std::thread([&s, kind, h] { s.prepareFor(s.prepared_model, kind, h); });
-}
 Integrator::Integrator(Integrator&&) noexcept = default;
 Integrator& Integrator::operator=(Integrator&&) noexcept = default;
 
@@ -198,7 +157,6 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
   // The rollback copy and the solve vectors live in the scratch: after the
   // first step, assignment reuses their storage, so a step does not allocate.
   Impl& s = *impl_;
-  s.join();  // a prepare() still running: its factor is this step's
   s.saved = state;
   const MassSpringState& saved = s.saved;
   const int n = model.nodeCount();

@@ -537,12 +537,7 @@ StepReport LocalizedBody::step(double dt) {
   const StepReport r = b.integrator->step(b.sub, b.sub_state, dt);
   if (r.stable) {
     b.scatter();
-    const int rebuilds = b.report.rebuilds;
     b.checkRegion();
-    // A region changed after this frame's solve: the new system's ordering and
-    // (fast implicit) rest factorisation start on a worker now, so they run
-    // while the caller is between frames instead of inside the next one.
-    if (b.report.rebuilds != rebuilds && b.sub.nodeCount() > 0) b.integrator->prepare(b.sub, dt);
   }
   return r;
 }

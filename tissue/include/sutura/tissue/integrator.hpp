@@ -94,18 +94,6 @@ class Integrator {
   // @throws InputError as the constructor does.
   void reset(const MassSpringModel& model);
 
-  // Starts, on a worker thread, what the first step on `model` with this dt
-  // would do before its first solve and that does not depend on the state:
-  // the ordering and symbolic factorisation, and for fast implicit the rest
-  // matrix's factorisation. The next step (or reset, or destruction) waits for
-  // it. The values are those step() would compute itself, so results do not
-  // depend on the thread's timing; what moves out of the frame is whatever
-  // the worker finishes while the caller does other work or waits for its
-  // next frame. The model is copied; the next step must be on the same model.
-  // @throws InputError on a non-positive dt; a failed rest factorisation is
-  // reported by the next step, as without prepare().
-  void prepare(const MassSpringModel& model, double dt);
-
  private:
   struct Impl;
   IntegratorDef def_;
