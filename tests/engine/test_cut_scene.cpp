@@ -358,7 +358,7 @@ void randomPaths(int first_seed, int count) {
 }
 
 TEST(CutScene, RandomBladePathsKeepEveryInvariant) { randomPaths(1, 3); }
-// Measured: seeds 125 and 126 of this sweep halt (docs/cutting.md, Limits).
+// Seeds 125 and 126 cut a sliver loose (docs/cutting.md, Limits).
 TEST(CutSceneSoak, ManyRandomBladePathsKeepEveryInvariant) { randomPaths(100, 60); }
 
 // The shipped cut scenes load, and the short one runs to two pieces.

@@ -108,7 +108,17 @@ int Cutter::sideContacts(const BladeInput& blade, const std::vector<Triangle>& t
   Eigen::Index normal_axis = 0;
   (R.transpose() * n).cwiseAbs().maxCoeff(&normal_axis);
   const std::vector<std::uint8_t>& on_cut = incision_.on_cut;
+  // Slivers a few triangles big, cut loose between two nearby incisions, lie in
+  // the blade plane: their side is ill-defined and the faces would drive them
+  // (measured: a 3-vertex piece pushed past the 10 m/s speed guard). They get
+  // no side contact and no friction; they drift with their own momentum.
+  constexpr int kSliverVertices = 12;
+  std::vector<int>& piece_size = piece_size_;
+  piece_size.assign(incision_.component_count, 0);
+  for (int c : incision_.component)
+    if (c >= 0 && c < incision_.component_count) ++piece_size[c];
   for (int v = 0; v < static_cast<int>(on_cut.size()) && v < x.cols(); ++v) {
+    if (v < static_cast<int>(incision_.component.size()) && piece_size[incision_.component[v]] < kSliverVertices) continue;
     // A crack tip is not split: its triangles lie on both sides of the blade,
     // and the edge, not a face, is what meets it.
     if (!on_cut[v] || std::find(incision_.tips.begin(), incision_.tips.end(), v) != incision_.tips.end()) continue;

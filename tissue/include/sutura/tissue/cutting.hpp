@@ -106,6 +106,7 @@ class Cutter {
   // along the blade normal off the face on its own side (the side of its
   // triangles' centroid: a lip just snapped onto the blade plane has its
   // triangles on one side). Gap = half thickness - distance to the blade plane.
+  // Pieces under 12 vertices (slivers cut loose between two incisions) get none.
   // Appended to `out`; returns how many have a positive gap at x.
   int sideContacts(const BladeInput& blade, const std::vector<Triangle>& triangles, const Points3& x, double stiffness,
                    std::vector<ContactSpring>& out);
@@ -126,7 +127,8 @@ class Cutter {
  private:
   bool onLip(const Triangle& t) const;
   std::vector<int> touching_lips_;
-  std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts  // this step's lip vertices with a positive side-contact gap
+  std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts
+  std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece  // this step's lip vertices with a positive side-contact gap
   CuttingDef def_;
   SpringConstants constants_;
   IncisionState incision_;
