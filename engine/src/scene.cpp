@@ -388,6 +388,9 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     int scalpels = 0;
     for (const ToolDef& t : scene.tools) scalpels += t.kind == tools::ToolKind::kScalpel;
     if (scalpels != 1) throw InputError(c.str(), "cutting needs exactly one scalpel in /tools, found " + std::to_string(scalpels));
+    // A cut renumbers the wedges around a puncture's nodes; punctures do not follow a remap yet.
+    if (scene.piercing || scene.suture)
+      throw InputError(c.str(), "cutting and piercing or suture in one scene are not supported yet");
     if (scene.contact.mode != tissue::ContactMode::kImplicit)
       throw InputError(root.field("contact").field("mode").str(),
                        "cutting needs \"implicit\" contact: the lips against the blade's faces are stiff springs");

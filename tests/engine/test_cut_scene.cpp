@@ -396,6 +396,7 @@ TEST(CutScene, SceneErrorsNameTheField) {
   EXPECT_EQ(whereOf(with("\"fracture_threshold\"", "\"threshold\"")), "/cutting/threshold");
   EXPECT_EQ(whereOf(with("\"mode\": \"implicit\"", "\"mode\": \"lagged\"")), "/contact/mode");
   EXPECT_EQ(whereOf(with("\"kind\": \"scalpel\"", "\"kind\": \"needle\"")), "/cutting");
+  EXPECT_EQ(whereOf(with("\"cutting\": {", "\"piercing\": {}, \"cutting\": {")), "/cutting");
 }
 
 }  // namespace
