@@ -106,7 +106,7 @@ int dropContactsAtPunctures(const PiercingDef& def, const PiercingState& state, 
 // Stage 2, before the solve: the shaft's friction on each held puncture, added to
 // f (3 x n) at the puncture's weights; its reaction on the needle is stored in
 // friction_on_needle_W. Also appends a bilateral transverse hold per puncture to
-// `holds` (two one-sided ContactSprings per transverse axis, with feature
+// `holds` (one ContactSpring per transverse axis, two-sided within its step, with feature
 // `hold_feature[k]` = the needle's tool_feature), when hold_stiffness > 0.
 void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points3& x, const Points3& v,
                       std::span<const ShaftView> needles, Points3& f, std::vector<ContactSpring>& holds,
