@@ -21,6 +21,7 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <unordered_map>
 
 namespace sutura::collision {
 
@@ -206,6 +207,12 @@ DriftScan scanDrift(const double* x, const double* ref, double* out, int n) {
 }  // namespace
 
 struct CollisionWorld::Impl {
+  // Persistent contact ids: (tool feature, triangle) -> id of the last step's contacts.
+  static std::uint64_t pairKey(int tool_feature, int triangle) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(tool_feature)) << 32) | static_cast<std::uint32_t>(triangle);
+  }
+  std::unordered_map<std::uint64_t, std::int64_t> live_ids, next_live_ids;
+  std::int64_t next_persistent_id = 0;
   CollisionWorldDef def;
   BroadPhase broad;
   std::vector<Triangle> triangles;
@@ -586,6 +593,14 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
     prof.kernel_s += seconds(t1, t2);
   }
   prof.contacts = static_cast<int>(out.contacts.size());
+  w.next_live_ids.clear();
+  for (Contact& c : out.contacts) {
+    const std::uint64_t key = Impl::pairKey(c.tool_feature, c.triangle);
+    const auto it = w.live_ids.find(key);
+    c.persistent_id = it != w.live_ids.end() ? it->second : w.next_persistent_id++;
+    w.next_live_ids.emplace(key, c.persistent_id);
+  }
+  w.live_ids.swap(w.next_live_ids);
 }
 
 void CollisionWorld::step(const Points3& p_WV, std::span<const ToolShape> tools, CollisionOutput& out) {
@@ -763,6 +778,18 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
   w.rebase(0.0);
   w.last_drift = 0.0;
   w.rebuildPatchOf();
+  // Live contacts keep their ids through the cut on triangles it mapped
+  // faithfully; a changed triangle's contacts start anew.
+  std::vector<std::uint8_t> rewired(triangles.size(), 0);
+  for (int t : remap.changed_triangles) rewired[t] = 1;
+  w.next_live_ids.clear();
+  for (const auto& [key, id] : w.live_ids) {
+    const int old_t = static_cast<int>(key & 0xffffffffu);
+    const int new_t = old_t < old_nt ? remap.triangle_new_of_old[old_t] : -1;
+    if (new_t < 0 || rewired[new_t]) continue;
+    w.next_live_ids.emplace(Impl::pairKey(static_cast<int>(key >> 32), new_t), id);
+  }
+  w.live_ids.swap(w.next_live_ids);
   return result;
 }
 

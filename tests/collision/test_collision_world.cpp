@@ -404,6 +404,68 @@ TEST(CollisionWorld, PureRenumberingRebuildsNothing) {
   expectPipelineEqualsBruteForce(out, tools, p, tris, 0.2e-3, "renumbered");
 }
 
+// Persistent ids: a contact keeps its id while its (tool feature, triangle) pair
+// stays within the margin, gets a new one when it starts again, and keeps it
+// through a cut's remap of its triangle.
+TEST(CollisionWorld, ContactIdsPersistWhileTheContactLasts) {
+  const tissue::TriangleMesh mesh = tissue::makeVessel();
+  CollisionWorldDef def;
+  def.margin = 0.2e-3;
+  CollisionWorld world(mesh.vertices, mesh.triangles, def);
+  const Vec3 c(0, kR + 0.3e-3, 30.2e-3);
+  auto contactsAt = [&](const Vec3& centre, int feature) {
+    const std::vector<ToolShape> tools = {still(feature, Sphere{centre, 0.4e-3})};
+    CollisionOutput out;
+    world.step(mesh.vertices, tools, out);
+    std::map<int, std::int64_t> ids;  // triangle -> persistent id
+    for (const Contact& k : out.contacts) ids[k.triangle] = k.persistent_id;
+    return ids;
+  };
+  const std::map<int, std::int64_t> first = contactsAt(c, 0);
+  ASSERT_FALSE(first.empty());
+  std::int64_t largest = -1;
+  for (const auto& [t, id] : first) {
+    EXPECT_GE(id, 0);
+    largest = std::max(largest, id);
+  }
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(contactsAt(c, 0), first);  // held: same ids
+  // A slight move keeps the triangles that stay in contact on their ids.
+  const std::map<int, std::int64_t> moved = contactsAt(c + Vec3(0.05e-3, 0, 0), 0);
+  int kept = 0;
+  for (const auto& [t, id] : moved) {
+    if (first.count(t)) {
+      EXPECT_EQ(id, first.at(t));
+      ++kept;
+    } else {
+      EXPECT_GT(id, largest);
+    }
+  }
+  EXPECT_GT(kept, 0);
+  // Lifted off, then back: every contact starts anew.
+  EXPECT_TRUE(contactsAt(c + Vec3(0, 5e-3, 0), 0).empty());
+  for (const auto& [t, id] : contactsAt(c, 0)) EXPECT_GT(id, largest) << "triangle " << t;
+  // A pure renumbering of the mesh keeps the live contacts' ids on their new triangles.
+  const std::map<int, std::int64_t> before = contactsAt(c, 0);
+  const int nv = mesh.vertexCount(), nt = mesh.triangleCount();
+  TopologyRemap remap;
+  Points3 p(3, nv);
+  std::vector<Triangle> tris(nt);
+  for (int v = 0; v < nv; ++v) {
+    remap.vertex_new_of_old.push_back(nv - 1 - v);
+    p.col(nv - 1 - v) = mesh.vertices.col(v);
+  }
+  for (int t = 0; t < nt; ++t) {
+    remap.triangle_new_of_old.push_back(nt - 1 - t);
+    for (int k = 0; k < 3; ++k) tris[nt - 1 - t][k] = nv - 1 - mesh.triangles[t][k];
+  }
+  world.applyRemap(remap, p, tris);
+  const std::vector<ToolShape> tools = {still(0, Sphere{c, 0.4e-3})};
+  CollisionOutput out;
+  world.step(p, tools, out);
+  ASSERT_EQ(out.contacts.size(), before.size());
+  for (const Contact& k : out.contacts) EXPECT_EQ(k.persistent_id, before.at(nt - 1 - k.triangle));
+}
+
 // Subdividing many triangles of one patch (1 -> 4) overfills it: it is re-clustered
 // into new patches, each within the size bound, and results stay equal to brute force.
 TEST(CollisionWorld, OverfullPatchIsSplit) {

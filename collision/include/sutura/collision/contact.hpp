@@ -55,6 +55,11 @@ struct TriangleContact {
 // One contact between a tool shape and a tissue triangle, passed forward to tissue.
 struct Contact {
   int id = -1;            // index of this contact in the query's output
+  // CollisionWorld only (-1 elsewhere): the same value step after step while this
+  // (tool feature, triangle) pair stays within the margin, a new one when it
+  // starts again; friction and sticking key on it. Follows a cut's remap for
+  // triangles the cut left unchanged.
+  std::int64_t persistent_id = -1;
   int tool_feature = -1;  // which of the tool's shapes (caller's numbering)
   int triangle = -1;      // index into the mesh's triangle list
   Vec3 barycentric = Vec3::Zero();  // of point_W in that triangle
