@@ -29,7 +29,7 @@ tissue::BladeInput bladeInput(const tools::ScalpelView& view, double dt) {
 CuttingStage CuttingStage::make(World::Impl& w) {
   CuttingStage stage{tissue::Cutter(w.mesh, w.model, tissue::springConstants(w.scene.tissue.material, w.mapping),
                                     *w.scene.cutting),
-                     -1, tissue::BladeInput{}, tissue::CutStep{}, CutReadout{}};
+                     -1, tissue::BladeInput{}, {}, tissue::CutStep{}, CutReadout{}};
   stage.readout.active = true;
   for (std::size_t i = 0; i < w.scene.tools.size(); ++i) {
     if (w.scene.tools[i].kind == tools::ToolKind::kScalpel) stage.slot = static_cast<int>(i);
@@ -39,12 +39,15 @@ CuttingStage CuttingStage::make(World::Impl& w) {
 
 void CuttingStage::prepare(World::Impl& w) {
   blade = bladeInput(w.tool_world->scalpelView(w.tool_slots[slot].id), w.scene.time_step);
-  // Only the scalpel's contacts take part in the cut.
-  std::vector<collision::Contact> mine, others;
-  for (const collision::Contact& c : w.collision_out.contacts) (c.tool_feature == slot ? mine : others).push_back(c);
-  cutter.prepareContacts(blade, w.mesh.triangles, mine);
-  others.insert(others.end(), mine.begin(), mine.end());
-  w.collision_out.contacts = std::move(others);
+  // Only the scalpel's contacts take part in the cut: moved to the end of the
+  // list after the cutter has dropped those its cut owns, and kept for finish().
+  std::vector<collision::Contact>& contacts = w.collision_out.contacts;
+  blade_contacts.clear();
+  for (const collision::Contact& c : contacts)
+    if (c.tool_feature == slot) blade_contacts.push_back(c);
+  std::erase_if(contacts, [&](const collision::Contact& c) { return c.tool_feature == slot; });
+  cutter.prepareContacts(blade, w.mesh.triangles, blade_contacts);
+  contacts.insert(contacts.end(), blade_contacts.begin(), blade_contacts.end());
 }
 
 void CuttingStage::friction(World::Impl& w) {
@@ -55,10 +58,7 @@ void CuttingStage::friction(World::Impl& w) {
 }
 
 void CuttingStage::finish(World::Impl& w) {
-  std::vector<collision::Contact> mine;
-  for (const collision::Contact& c : w.collision_out.contacts)
-    if (c.tool_feature == slot) mine.push_back(c);
-  last = cutter.afterSolve(blade, mine, w.state.time, w.mesh, w.model, w.state, w.events);
+  last = cutter.afterSolve(blade, blade_contacts, w.state.time, w.mesh, w.model, w.state, w.events);
   // The friction's reaction acts on the blade in the next tools step, like the contacts'.
   if (last.friction_on_tissue_W.squaredNorm() > 0) {
     tissue::ContactForce f;

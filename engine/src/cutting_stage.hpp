@@ -14,6 +14,7 @@ struct CuttingStage {
   tissue::Cutter cutter;
   int slot = -1;  // the scalpel's index in World::Impl::tool_slots
   tissue::BladeInput blade;
+  std::vector<collision::Contact> blade_contacts;  // this step's scalpel contacts, as the cutter left them
   tissue::CutStep last;
   CutReadout readout;
 

@@ -380,21 +380,34 @@ TEST(CollisionWorld, RemapRebuildsOnlyAffectedPatchesAndStaysEqualToBruteForce) 
 }
 
 // A pure renumbering (every id reversed, nothing changed) rebuilds no patch.
+// The mesh with vertex and triangle ids reversed: a cut's remap that moves
+// nothing and re-wires no triangle.
+struct Renumbering {
+  TopologyRemap remap;
+  Points3 p;
+  std::vector<Triangle> tris;
+};
+Renumbering reversedNumbering(const tissue::TriangleMesh& mesh) {
+  const int nv = mesh.vertexCount(), nt = mesh.triangleCount();
+  Renumbering r{{}, Points3(3, nv), std::vector<Triangle>(nt)};
+  for (int v = 0; v < nv; ++v) {
+    r.remap.vertex_new_of_old.push_back(nv - 1 - v);
+    r.p.col(nv - 1 - v) = mesh.vertices.col(v);
+  }
+  for (int t = 0; t < nt; ++t) {
+    r.remap.triangle_new_of_old.push_back(nt - 1 - t);
+    for (int c = 0; c < 3; ++c) r.tris[nt - 1 - t][c] = nv - 1 - mesh.triangles[t][c];
+  }
+  return r;
+}
+
 TEST(CollisionWorld, PureRenumberingRebuildsNothing) {
   const tissue::TriangleMesh mesh = tissue::makeVessel();
   CollisionWorld world(mesh.vertices, mesh.triangles, {48, 0.2e-3, 0.5e-3});
-  const int nv = mesh.vertexCount(), nt = mesh.triangleCount();
-  TopologyRemap remap;
-  Points3 p(3, nv);
-  std::vector<Triangle> tris(nt);
-  for (int v = 0; v < nv; ++v) {
-    remap.vertex_new_of_old.push_back(nv - 1 - v);
-    p.col(nv - 1 - v) = mesh.vertices.col(v);
-  }
-  for (int t = 0; t < nt; ++t) {
-    remap.triangle_new_of_old.push_back(nt - 1 - t);
-    for (int c = 0; c < 3; ++c) tris[nt - 1 - t][c] = nv - 1 - mesh.triangles[t][c];
-  }
+  const Renumbering n = reversedNumbering(mesh);
+  const TopologyRemap& remap = n.remap;
+  const Points3& p = n.p;
+  const std::vector<Triangle>& tris = n.tris;
   const RemapResult r = world.applyRemap(remap, p, tris);
   EXPECT_TRUE(r.rebuilt_patches.empty());
   const std::vector<ToolShape> tools = probesNear(Vec3(0, kR, 12e-3));
@@ -446,18 +459,11 @@ TEST(CollisionWorld, ContactIdsPersistWhileTheContactLasts) {
   for (const auto& [t, id] : contactsAt(c, 0)) EXPECT_GT(id, largest) << "triangle " << t;
   // A pure renumbering of the mesh keeps the live contacts' ids on their new triangles.
   const std::map<int, std::int64_t> before = contactsAt(c, 0);
-  const int nv = mesh.vertexCount(), nt = mesh.triangleCount();
-  TopologyRemap remap;
-  Points3 p(3, nv);
-  std::vector<Triangle> tris(nt);
-  for (int v = 0; v < nv; ++v) {
-    remap.vertex_new_of_old.push_back(nv - 1 - v);
-    p.col(nv - 1 - v) = mesh.vertices.col(v);
-  }
-  for (int t = 0; t < nt; ++t) {
-    remap.triangle_new_of_old.push_back(nt - 1 - t);
-    for (int k = 0; k < 3; ++k) tris[nt - 1 - t][k] = nv - 1 - mesh.triangles[t][k];
-  }
+  const int nt = mesh.triangleCount();
+  const Renumbering n = reversedNumbering(mesh);
+  const TopologyRemap& remap = n.remap;
+  const Points3& p = n.p;
+  const std::vector<Triangle>& tris = n.tris;
   world.applyRemap(remap, p, tris);
   const std::vector<ToolShape> tools = {still(0, Sphere{c, 0.4e-3})};
   CollisionOutput out;

@@ -65,13 +65,12 @@ void addContactForces(std::span<const ContactSpring> contacts, const Points3& x,
   }
 }
 
-// scale * k w_i w_j n n^T into block (i, j) of the active contacts. Nodes of one
+// scale * k w_i w_j n n^T into block (i, j) of every contact (the step's frozen active set). Nodes of one
 // triangle are joined by edge springs, so every block is already in the pattern;
 // pinned rows and columns stay identity.
-void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, const Points3& x,
-                         double scale, Eigen::SparseMatrix<double>& A) {
+void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, double scale,
+                         Eigen::SparseMatrix<double>& A) {
   for (const ContactSpring& c : contacts) {
-    (void)x;
     if (c.stiffness == 0.0) continue;
     const Mat3 nn = (scale * c.stiffness) * (c.normal_W * c.normal_W.transpose());
     for (int a = 0; a < 3; ++a) {
@@ -226,7 +225,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         const bool refactor = !s.factorised || rate > 0.25;
         if (newton && refactor) {
           s.system.assemble(model, s.x_trial, 1.0, h, h * h);
-          addContactStiffness(model, contacts, s.x_trial, h * h, s.system.mutableMatrix());
+          addContactStiffness(model, contacts, h * h, s.system.mutableMatrix());
           if (!s.ldlt_analyzed) s.ldlt.analyze(s.system);  // first step on this pattern
           s.ldlt_analyzed = true;
           const bool ok = s.ldlt.factorize(s.system);
