@@ -230,5 +230,58 @@ TEST(ContactResponse, ForceRippleAlongTheVesselWall) {
   }
 }
 
+// The sphere's centre on the radial line through (angle, z), placed so that its
+// deepest penetration into the faceted wall (the mesh the simulation has) is
+// exactly `depth`: bisection on the distance from the axis, deepest depth being
+// monotone in it along a radial line.
+Vec3 atMeshDepth(const TriangleMesh& mesh, double angle, double z, double radius, double depth) {
+  const auto deepest = [&](double rc) {
+    const collision::Sphere s{Vec3(rc * std::cos(angle), rc * std::sin(angle), z), radius};
+    double d = -1.0;
+    for (const Contact& c : collision::findContacts(s, mesh.vertices, mesh.triangles, {}))
+      d = std::max(d, c.depth);
+    return d;
+  };
+  double lo = 3.0e-3 + radius - 2 * depth, hi = 3.0e-3 + radius;  // deeper at lo, shallower at hi
+  EXPECT_GT(deepest(lo), depth);
+  EXPECT_LT(deepest(hi), depth);
+  for (int it = 0; it < 80 && hi - lo > 1e-16; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (deepest(mid) > depth ? lo : hi) = mid;
+  }
+  const double rc = 0.5 * (lo + hi);
+  return Vec3(rc * std::cos(angle), rc * std::sin(angle), z);
+}
+
+TEST(ContactResponse, ForceRippleAtConstantDepthIntoTheVesselWall) {
+  // The acceptance case: a sphere slid along the faceted vessel at constant
+  // depth into the wall the simulation has (its triangles), over faces, the
+  // edges between them and the vertex lines, along the axis and along a helix.
+  // The per-feature law makes the force follow the depth, so the ripple left is
+  // the bisection's; summing every touched triangle instead overshoots at edges
+  // and vertices (what the law removes).
+  const TriangleMesh mesh = makeVessel();
+  const double radius = 0.5e-3, depth = 0.1e-3;
+  const ContactResponseDef def;
+  struct Line { double angle0, turn; };
+  for (const Line line : {Line{std::numbers::pi / 2, 0.0}, Line{std::numbers::pi / 2 + std::numbers::pi / 40, 0.0},
+                          Line{0.3, std::numbers::pi / 6}}) {
+    std::vector<collision::Sphere> path;
+    for (int k = 0; k <= 400; ++k) {
+      const double s = k / 400.0;
+      path.push_back({atMeshDepth(mesh, line.angle0 + line.turn * s, 25e-3 + 10e-3 * s, radius, depth), radius});
+    }
+    const Ripple r = slide(mesh.vertices, mesh.triangles, path, def, false);
+    const Ripple naive = slide(mesh.vertices, mesh.triangles, path, def, true);
+    std::printf("vessel wall at %.0f um into its triangles, start %.4f rad, turn %.4f rad: ripple %.3g%% "
+                "(mean %.6g N); summing every contact: %.3g%%\n",
+                depth * 1e6, line.angle0, line.turn, 100 * r.relative(), r.mean, 100 * naive.relative());
+    EXPECT_LE(r.relative(), 0.05);
+    EXPECT_LE(r.relative(), 1e-9);  // what it is: the bisection's residual
+    EXPECT_NEAR(r.mean, def.stiffness * depth, 1e-9 * def.stiffness * depth);
+    EXPECT_GT(naive.relative(), 0.05);
+  }
+}
+
 }  // namespace
 }  // namespace sutura::tissue
