@@ -431,9 +431,6 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     if (scene.tissue.integrator.kind == tissue::IntegratorKind::kSymplecticEuler)
       throw InputError(tc.str(), "tissue_contact needs an implicit integrator, not symplectic_euler (its springs are in the solve)");
   }
-  if (scene.contact.mode == tissue::ContactMode::kImplicit && scene.tissue.model != ModelKind::kSurface)
-    throw InputError(root.field("contact").field("mode").str(),
-                     "\"implicit\" contact needs the \"surface\" tissue model; lr and hybrid take \"lagged\"");
   if (scene.contact.mode == tissue::ContactMode::kImplicit &&
       scene.tissue.integrator.kind == tissue::IntegratorKind::kSymplecticEuler)
     throw InputError(root.field("contact").field("mode").str(),

@@ -333,7 +333,8 @@ struct World::Impl {
 
   tissue::StepReport solve(double dt) {
     if (!localized) return integrator.step(model, state, dt, contact_springs);
-    const tissue::StepReport r = localized->step(dt);
+    localized->externalForces() = state.f_ext;  // the stages before the solve may have added to it
+    const tissue::StepReport r = localized->step(dt, contact_springs);
     if (r.stable) {
       state.x = localized->positions();
       state.v = localized->velocities();

@@ -138,12 +138,62 @@ TEST(ToolsContact, ImplicitStiffContactSettlesWithoutChatter) {
   EXPECT_LT(world.kineticEnergy(), 1e-12);
 }
 
-TEST(ToolsContact, ImplicitContactNeedsTheSurfaceModelAndAnImplicitIntegrator) {
-  try {
-    World::fromSceneJson(probeScene(0.1e-3, 0.05, "hybrid", R"(, "contact": {"mode": "implicit"})"));
-    FAIL() << "hybrid with implicit contact accepted";
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.where(), "/contact/mode");
+// The same stiff blade press on the LR and hybrid bodies: the contact springs'
+// nodes count as loads, so the region forms around them and the springs are in
+// the coupled solve. No clamp check: outside the region the wall is not
+// simulated (LR: held at rest; hybrid: rebuilt from the centerline), so the
+// full surface's spring forces at the pins are not the body's reaction.
+TEST(ToolsContact, ImplicitStiffContactOnLocalizedBodies) {
+  const double stiffness = 3000.0, press = 0.5e-3;
+  const std::string hybrid_line = R"(, "centerline": {"node_count": 57, "stretch_stiffness": 11540.0,
+      "bending_stiffness": 30830.0, "radial_stiffness": 0.04411})";
+  for (const std::string model : {"lr", "hybrid"}) {
+    std::string json = bladeScene(press, 0.05, R"(, "contact": {"mode": "implicit", "stiffness": )" +
+                                                   std::to_string(stiffness) + "}");
+    const std::string pins = R"("pins": [{"kind": "ends"}])";
+    json.replace(json.find(pins), pins.size(),
+                 pins + R"(, "model": ")" + model + R"(", "integrator": {"kind": "implicit_euler"})" +
+                     (model == "hybrid" ? hybrid_line : std::string()));
+    World world = World::fromSceneJson(json);
+    std::vector<double> fy;
+    for (int k = 0; k < 250; ++k) {
+      ASSERT_TRUE(world.step()) << model << " step " << k;
+      const ForceReadout f = world.forces();
+      EXPECT_LE((f.tool_force_W + f.contact_force_W).norm(), 1e-14 * std::max(1e-12, f.contact_force_W.norm()));
+      fy.push_back(f.tool_force_W.y());
+    }
+    int back_to_back = 0;
+    bool last_reversed = false;
+    for (std::size_t k = 60; k + 1 < fy.size(); ++k) {
+      const double floor = 1e-9 * std::abs(fy[k]);
+      const bool reversed = std::abs(fy[k + 1] - fy[k]) > floor && std::abs(fy[k] - fy[k - 1]) > floor &&
+                            (fy[k + 1] - fy[k]) * (fy[k] - fy[k - 1]) < 0;
+      back_to_back += reversed && last_reversed;
+      last_reversed = reversed;
+    }
+    double spread = 0.0;
+    for (std::size_t k = fy.size() - 50; k < fy.size(); ++k) spread = std::max(spread, std::abs(fy[k] - fy.back()));
+    const double depth = fy.back() / stiffness;
+    std::printf("%s, implicit contact k %.0f N/m, edge pressed %.2g m: tool force %.6g N, depth <= %.3g m, "
+                "indentation %.4g m, back-to-back reversals %d, last 50 steps within %.3g N\n",
+                model.c_str(), stiffness, press, fy.back(), depth, world.maxDisplacement(), back_to_back, spread);
+    EXPECT_GT(fy.back(), 1e-3);
+    EXPECT_LT(depth, 0.05 * press);
+    EXPECT_GT(world.maxDisplacement(), 0.9 * press);
+    EXPECT_EQ(back_to_back, 0);
+    EXPECT_LT(spread, 1e-3 * fy.back());
+  }
+}
+
+TEST(ToolsContact, ImplicitContactNeedsAnImplicitIntegrator) {
+  for (const std::string model : {"surface", "lr", "hybrid"}) {
+    try {
+      parseScene(R"({"tissue": {"model": ")" + model + R"(", "integrator": {"kind": "symplectic_euler"}},
+                     "contact": {"mode": "implicit"}})");
+      FAIL() << model << ": implicit contact with an explicit integrator accepted";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.where(), "/contact/mode");
+    }
   }
   try {
     World::fromSceneJson(probeScene(0.1e-3, 0.05, "surface", R"(, "contact": {"mode": "sideways"})"));

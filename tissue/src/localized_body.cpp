@@ -83,6 +83,8 @@ struct LocalizedBody::Impl {
   double radius = 0.0;
   std::vector<int> loaded;  // vertices with a load at the last rebuild
   std::vector<int> held;    // always simulated (holdVertices)
+  std::vector<int> contact_nodes;              // this step's contact-spring nodes: loads for the regions
+  std::vector<ContactSpring> sub_springs;      // the same springs on sub-system nodes
   std::vector<std::uint8_t> is_held;
   // Surface vertices that share a binding (segment and weight) share its blended
   // frame: on the vessel every ring is one group, so the rebuild from the
@@ -98,6 +100,7 @@ struct LocalizedBody::Impl {
   MassSpringState sub_state;
   std::unique_ptr<Integrator> integrator;
   std::vector<int> sub_vertex;     // sub node -> surface vertex (A then B), -1 for centerline
+  std::vector<int> sub_of;         // surface vertex -> sub node, -1 when not in the solve
   int region_count = 0, boundary_count = 0, centerline_offset = 0;
   std::vector<std::pair<int, int>> radial;  // (linear spring index, surface vertex)
 
@@ -166,7 +169,55 @@ struct LocalizedBody::Impl {
     for (int v = 0; v < F.cols(); ++v) {
       if (F.col(v).squaredNorm() > 0.0 && !surface.pinned[v]) out.push_back(v);
     }
+    if (contact_nodes.empty()) return out;
+    out.insert(out.end(), contact_nodes.begin(), contact_nodes.end());
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
     return out;
+  }
+
+  void setContacts(std::span<const ContactSpring> springs) {
+    contact_nodes.clear();
+    const int n = surface.nodeCount();
+    for (std::size_t k = 0; k < springs.size(); ++k) {
+      for (int j = 0; j < 3; ++j) {
+        const int v = springs[k].nodes[j];
+        if (springs[k].weights[j] == 0.0) continue;
+        if (v < 0 || v >= n) {
+          throw InputError("contact spring " + std::to_string(k), "node " + std::to_string(v) + " out of range [0, " +
+                                                                      std::to_string(n) + ")");
+        }
+        if (!surface.pinned[v]) contact_nodes.push_back(v);
+      }
+    }
+    std::sort(contact_nodes.begin(), contact_nodes.end());
+    contact_nodes.erase(std::unique(contact_nodes.begin(), contact_nodes.end()), contact_nodes.end());
+  }
+
+  // The springs on sub-system nodes; a node outside the solve is fixed this
+  // step, so its term moves into the gap's offset.
+  void mapSprings(std::span<const ContactSpring> springs) {
+    sub_springs.clear();
+    for (const ContactSpring& s : springs) {
+      ContactSpring m = s;
+      bool any = false;
+      for (int j = 0; j < 3; ++j) {
+        if (s.weights[j] == 0.0) {
+          m.nodes[j] = 0;
+          continue;
+        }
+        const int k = sub_of[s.nodes[j]];
+        if (k >= 0) {
+          m.nodes[j] = k;
+          any = true;
+        } else {
+          m.offset += s.weights[j] * s.normal_W.dot(X.col(s.nodes[j]));
+          m.weights[j] = 0.0;
+          m.nodes[j] = 0;
+        }
+      }
+      if (any) sub_springs.push_back(m);
+    }
   }
 
   void rebuild(const std::vector<int>& vertices) {
@@ -183,7 +234,7 @@ struct LocalizedBody::Impl {
     for (int v : held) include(v);
     std::sort(region.begin(), region.end());
     const int n = surface.nodeCount();
-    std::vector<int> sub_of(n, -1);
+    sub_of.assign(n, -1);
     sub_vertex.clear();
     for (int v : region) {
       sub_of[v] = static_cast<int>(sub_vertex.size());
@@ -525,16 +576,20 @@ void LocalizedBody::setRegion(const std::vector<int>& vertices) {
   impl_->rebuild(vertices);
 }
 
-StepReport LocalizedBody::step(double dt) {
+StepReport LocalizedBody::step(double dt) { return step(dt, {}); }
+
+StepReport LocalizedBody::step(double dt, std::span<const ContactSpring> springs) {
   Impl& b = *impl_;
   b.report.rebuilt_this_step = false;
+  b.setContacts(springs);
   b.followLoads();
   if (b.dirty || !b.integrator) b.rebuild(b.region);
   // An LR body with nothing to simulate (no loads, no holds, all released) has
   // an empty system; the integrator is not asked to step zero nodes.
   if (b.sub.nodeCount() == 0) return StepReport{};
   b.gather();
-  const StepReport r = b.integrator->step(b.sub, b.sub_state, dt);
+  b.mapSprings(springs);
+  const StepReport r = b.integrator->step(b.sub, b.sub_state, dt, b.sub_springs);
   if (r.stable) {
     b.scatter();
     b.checkRegion();

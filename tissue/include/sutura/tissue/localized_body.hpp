@@ -15,6 +15,7 @@
 #include <sutura/tissue/mesh.hpp>
 
 #include <memory>
+#include <span>
 #include <vector>
 
 namespace sutura::tissue {
@@ -70,6 +71,11 @@ class LocalizedBody {
 
   // One step: regions follow the loads, then the coupled solve, then rebuild.
   StepReport step(double dt);
+  // The same with implicit contact: springs on surface vertices (full-mesh ids).
+  // Their nodes count as loads for the regions, so they are simulated when the
+  // solve runs; a node that is not (pinned, or an LR boundary vertex) enters
+  // with its fixed position. The springs join the coupled system.
+  StepReport step(double dt, std::span<const ContactSpring> springs);
 
   // Static equilibrium of the current region set under the current loads
   // (regions are first made to cover every load). Returns the relative residual.
