@@ -201,6 +201,11 @@ void checkVessel(const tissue::VesselDef& vessel, const FieldPath& where) {
 }
 
 void checkPin(const PinDef& pin, const FieldPath& where) {
+  if (pin.stiffness) {
+    const double k = *pin.stiffness;
+    if (!std::isfinite(k) || !(k > 0.0))
+      throw InputError(where.field("stiffness").str(), "a soft pin's stiffness must be finite and > 0 N/m, got " + formatNumber(k) + " N/m");
+  }
   switch (pin.kind) {
     case PinDef::Kind::kEnds:
       checkNonNegative(pin.end_extent, where.field("end_extent"), "m");
@@ -362,7 +367,17 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     checkNonNegative(cd.radial_stiffness, c.field("radial_stiffness"), "N/m");
   }
   const FieldPath pins = tissue.field("pins");
-  for (std::size_t i = 0; i < scene.tissue.pins.size(); ++i) checkPin(scene.tissue.pins[i], pins.index(i));
+  for (std::size_t i = 0; i < scene.tissue.pins.size(); ++i) {
+    checkPin(scene.tissue.pins[i], pins.index(i));
+    if (!scene.tissue.pins[i].stiffness) continue;
+    const std::string at = pins.index(i).field("stiffness").str();
+    // The LR and hybrid bodies build their own sub-models, which carry no supports.
+    if (scene.tissue.model != ModelKind::kSurface)
+      throw InputError(at, "soft pins (a pin with \"stiffness\") are supported on the \"surface\" tissue model only, not \"" +
+                               std::string(toString(scene.tissue.model)) + "\"; remove the stiffness for a rigid pin");
+    // A cut duplicates vertices (and may rebuild the model): the copies would carry no support.
+    if (scene.cutting) throw InputError(at, "soft pins and cutting in one scene are not supported yet");
+  }
 
   const FieldPath loads = root.field("loads");
   for (std::size_t i = 0; i < scene.loads.size(); ++i) checkLoad(scene.loads[i], loads.index(i));
@@ -670,17 +685,18 @@ void readIntegrator(const json& j, const std::string& where, tissue::IntegratorD
 
 PinDef readPin(const json& j, const std::string& where) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"kind", "end_extent", "vertices", "box_min", "box_max"});
+  Reader::checkKeys(j, where, {"kind", "end_extent", "vertices", "box_min", "box_max", "stiffness"});
   PinDef pin;
   optional(j, where, "kind", pin.kind,
            [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kPinKindNames); });
+  optional(j, where, "stiffness", pin.stiffness, numberIn("N/m"));
   switch (pin.kind) {
     case PinDef::Kind::kEnds:
-      Reader::checkKindKeys(j, where, {"kind", "end_extent"}, "an \"ends\" pin");
+      Reader::checkKindKeys(j, where, {"kind", "end_extent", "stiffness"}, "an \"ends\" pin");
       optional(j, where, "end_extent", pin.end_extent, numberIn("m"));
       break;
     case PinDef::Kind::kVertices: {
-      Reader::checkKindKeys(j, where, {"kind", "vertices"}, "a \"vertices\" pin");
+      Reader::checkKindKeys(j, where, {"kind", "vertices", "stiffness"}, "a \"vertices\" pin");
       const json* vertices = Reader::find(j, "vertices");
       if (!vertices) throw InputError(where + "/vertices", "missing required field \"vertices\" of a \"vertices\" pin");
       if (!vertices->is_array())
@@ -691,7 +707,7 @@ PinDef readPin(const json& j, const std::string& where) {
       break;
     }
     case PinDef::Kind::kBox:
-      Reader::checkKindKeys(j, where, {"kind", "box_min", "box_max"}, "a \"box\" pin");
+      Reader::checkKindKeys(j, where, {"kind", "box_min", "box_max", "stiffness"}, "a \"box\" pin");
       // A box with a defaulted corner at the origin is almost surely a mistake.
       for (const char* corner : {"box_min", "box_max"}) {
         if (!Reader::find(j, corner))

@@ -126,6 +126,8 @@ ForceReadout World::forces() const {
   for (int i = 0; i < w.model.nodeCount(); ++i) {
     if (w.model.pinned[i]) out.clamp_reaction_W -= f.col(i);
   }
+  // Soft pins: their supports' pull on the tissue is part of the clamp's reaction.
+  out.clamp_reaction_W += tissue::supportReaction(w.model, w.state.x);
   return out;
 }
 

@@ -33,41 +33,66 @@ inline double microsecondsSince(Clock::time_point start) {
 
 inline std::string pointer(const std::string& base, std::size_t index) { return base + "/" + std::to_string(index); }
 
-inline std::vector<std::uint8_t> resolvePins(const TissueDef& tissue, const tissue::TriangleMesh& mesh) {
+// The vertices a pin entry selects.
+inline std::vector<int> pinVertices(const PinDef& pin, const std::string& where, const tissue::TriangleMesh& mesh) {
   const int n = mesh.vertexCount();
-  std::vector<std::uint8_t> pinned(n, 0);
+  std::vector<int> out;
   const double z_lo = mesh.vertices.row(2).minCoeff(), z_hi = mesh.vertices.row(2).maxCoeff();
   // Vertices generated on an end plane can sit a few ulps off it.
   const double slack = 1e-9 * std::max(1.0, z_hi - z_lo);
+  switch (pin.kind) {
+    case PinDef::Kind::kEnds:
+      for (int i = 0; i < n; ++i) {
+        const double z = mesh.vertices(2, i);
+        if (z <= z_lo + pin.end_extent + slack || z >= z_hi - pin.end_extent - slack) out.push_back(i);
+      }
+      break;
+    case PinDef::Kind::kVertices:
+      for (std::size_t j = 0; j < pin.vertices.size(); ++j) {
+        const int v = pin.vertices[j];
+        if (v < 0 || v >= n) {
+          throw InputError(pointer(where + "/vertices", j),
+                           "vertex " + std::to_string(v) + " out of range: the mesh has " + std::to_string(n) + " vertices");
+        }
+        out.push_back(v);
+      }
+      break;
+    case PinDef::Kind::kBox:
+      for (int i = 0; i < n; ++i) {
+        const Vec3 p = mesh.vertices.col(i);
+        if ((p.array() >= pin.box_min.array()).all() && (p.array() <= pin.box_max.array()).all()) out.push_back(i);
+      }
+      break;
+  }
+  return out;
+}
+
+// Rigid pins (entries without a stiffness) as one flag per vertex.
+inline std::vector<std::uint8_t> resolvePins(const TissueDef& tissue, const tissue::TriangleMesh& mesh) {
+  std::vector<std::uint8_t> pinned(mesh.vertexCount(), 0);
   for (std::size_t k = 0; k < tissue.pins.size(); ++k) {
     const PinDef& pin = tissue.pins[k];
-    const std::string where = pointer("/tissue/pins", k);
-    switch (pin.kind) {
-      case PinDef::Kind::kEnds:
-        for (int i = 0; i < n; ++i) {
-          const double z = mesh.vertices(2, i);
-          if (z <= z_lo + pin.end_extent + slack || z >= z_hi - pin.end_extent - slack) pinned[i] = 1;
-        }
-        break;
-      case PinDef::Kind::kVertices:
-        for (std::size_t j = 0; j < pin.vertices.size(); ++j) {
-          const int v = pin.vertices[j];
-          if (v < 0 || v >= n) {
-            throw InputError(pointer(where + "/vertices", j),
-                             "vertex " + std::to_string(v) + " out of range: the mesh has " + std::to_string(n) + " vertices");
-          }
-          pinned[v] = 1;
-        }
-        break;
-      case PinDef::Kind::kBox:
-        for (int i = 0; i < n; ++i) {
-          const Vec3 p = mesh.vertices.col(i);
-          if ((p.array() >= pin.box_min.array()).all() && (p.array() <= pin.box_max.array()).all()) pinned[i] = 1;
-        }
-        break;
+    const std::vector<int> vertices = pinVertices(pin, pointer("/tissue/pins", k), mesh);
+    if (!pin.stiffness) {
+      for (int v : vertices) pinned[v] = 1;
     }
   }
   return pinned;
+}
+
+// Soft pins (entries with a stiffness) as supports of the model, one per
+// vertex: a vertex also rigidly pinned stays pinned; a vertex in several soft
+// entries gets the sum of their stiffnesses (springs in parallel).
+inline void addSupports(const TissueDef& tissue, const tissue::TriangleMesh& mesh, tissue::MassSpringModel& model) {
+  std::vector<double> k(mesh.vertexCount(), 0.0);
+  for (std::size_t e = 0; e < tissue.pins.size(); ++e) {
+    const PinDef& pin = tissue.pins[e];
+    if (!pin.stiffness) continue;
+    for (int v : pinVertices(pin, pointer("/tissue/pins", e), mesh)) k[v] += *pin.stiffness;
+  }
+  for (int v = 0; v < mesh.vertexCount(); ++v) {
+    if (k[v] > 0.0 && !model.pinned[v]) model.supports.add(v, k[v]);
+  }
 }
 
 // A scripted load resolved against the mesh: the vertices it acts on and the
@@ -147,7 +172,10 @@ struct World::Impl {
 
   static tissue::MassSpringModel buildModel(const SceneDef& scene, const tissue::TriangleMesh& mesh,
                                             tissue::MaterialMapping* mapping) {
-    return tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity, mapping);
+    tissue::MassSpringModel model =
+        tissue::buildSurfaceModel(mesh, scene.tissue.material, resolvePins(scene.tissue, mesh), scene.gravity, mapping);
+    addSupports(scene.tissue, mesh, model);
+    return model;
   }
 
   // LR and hybrid scenes simulate through a LocalizedBody; the surface model

@@ -2,6 +2,7 @@
 // take the struct defaults, and every class of bad input is an InputError whose
 // where() is the exact JSON pointer of the offending field.
 #include <sutura/engine/scene.hpp>
+#include <sutura/engine/world.hpp>
 
 #include <gtest/gtest.h>
 
@@ -363,6 +364,88 @@ TEST(SceneErrorTest, BadPins) {
   EXPECT_EQ(errorAt(R"({"tissue": {"pins": [{"kind": "vertices", "vertices": [3, -2]}]}})"),
             "/tissue/pins/0/vertices/1");
   EXPECT_EQ(errorAt(R"({"tissue": {"pins": [{"end_extent": -0.001}]}})"), "/tissue/pins/0/end_extent");
+}
+
+std::string validateErrorOf(const SceneDef& def) {
+  return expectInputError([&] { validate(def); }).where();
+}
+
+TEST(SceneTest, SoftPinsParseOnEveryKind) {
+  const SceneDef scene = parseScene(R"({"tissue": {"pins": [
+      {"kind": "ends", "end_extent": 0.001, "stiffness": 25},
+      {"kind": "vertices", "vertices": [3], "stiffness": 0.5},
+      {"kind": "box", "box_min": [0, 0, 0], "box_max": [1, 1, 1], "stiffness": 1e4},
+      {"kind": "ends"}]}})");
+  ASSERT_EQ(scene.tissue.pins.size(), 4u);
+  EXPECT_EQ(scene.tissue.pins[0].stiffness, 25.0);
+  EXPECT_EQ(scene.tissue.pins[1].stiffness, 0.5);
+  EXPECT_EQ(scene.tissue.pins[2].stiffness, 1e4);
+  EXPECT_FALSE(scene.tissue.pins[3].stiffness.has_value());  // absent: a rigid pin
+}
+
+TEST(SceneErrorTest, BadSoftPins) {
+  for (const char* k : {"0", "-2", "-0.0"}) {
+    const InputError e = parseError(std::string(R"({"tissue": {"pins": [{}, {"kind": "ends", "stiffness": )") + k + "}]}}");
+    EXPECT_EQ(e.where(), "/tissue/pins/1/stiffness") << k;
+    EXPECT_TRUE(contains(e.what(), "must be finite and > 0")) << e.what();
+  }
+  EXPECT_EQ(errorAt(R"({"tissue": {"pins": [{"stiffness": "soft"}]}})"), "/tissue/pins/0/stiffness");
+  EXPECT_EQ(errorAt(R"({"tissue": {"pins": [{"stiffness": null}]}})"), "/tissue/pins/0/stiffness");
+  EXPECT_EQ(errorAt(R"({"tissue": {"pins": [{"kind": "vertices", "vertices": [1], "stifness": 3}]}})"),
+            "/tissue/pins/0/stifness");
+  for (const char* model : {"lr", "hybrid"}) {
+    const InputError e = parseError(std::string(R"({"tissue": {"model": ")") + model +
+                                    R"(", "pins": [{"kind": "ends"}, {"kind": "ends", "end_extent": 0.002, "stiffness": 30}]}})");
+    EXPECT_EQ(e.where(), "/tissue/pins/1/stiffness") << model;
+    EXPECT_TRUE(contains(e.what(), "supported on the \"surface\" tissue model only")) << e.what();
+  }
+  // Rigid pins stay valid on every model.
+  EXPECT_NO_THROW(parseScene(R"({"tissue": {"model": "lr", "pins": [{"kind": "ends"}]}})"));
+}
+
+TEST(SceneValidateTest, SoftPins) {
+  SceneDef def;
+  PinDef soft;
+  soft.stiffness = std::numeric_limits<double>::quiet_NaN();
+  def.tissue.pins = {PinDef{}, soft};
+  EXPECT_EQ(validateErrorOf(def), "SceneDef::tissue.pins[1].stiffness");
+  def.tissue.pins[1].stiffness = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(validateErrorOf(def), "SceneDef::tissue.pins[1].stiffness");
+  def.tissue.pins[1].stiffness = 10.0;
+  EXPECT_NO_THROW(validate(def));
+  def.tissue.model = ModelKind::kHybrid;
+  EXPECT_EQ(validateErrorOf(def), "SceneDef::tissue.pins[1].stiffness");
+}
+
+// A vessel held at both end rings by soft supports of k per vertex, pulled
+// sideways: at equilibrium the supports carry the whole load (their reaction is
+// the clamp's), and the end rings move (a rigid pin would not).
+TEST(SoftPinWorld, SupportsCarryTheLoadAndTheRingsMove) {
+  const std::string scene = R"({
+    "tissue": {
+      "mesh": {"vessel": {"radius": 0.003, "length": 0.03, "rings": 15, "around": 12}},
+      "integrator": {"kind": "implicit_euler"},
+      "pins": [{"kind": "ends", "stiffness": 40}]
+    },
+    "time_step": 0.001,
+    "loads": [{"target": "random_vertices", "count": 4, "seed": 1, "direction": [0, -1, 0], "force": 0.004}]
+  })";
+  World world = World::fromSceneJson(scene);
+  for (int k = 0; k < 400; ++k) ASSERT_TRUE(world.step());
+  const ForceReadout f = world.forces();
+  EXPECT_NEAR(f.clamp_reaction_W.y(), 0.004, 1e-7);
+  EXPECT_NEAR(f.clamp_reaction_W.x(), 0.0, 1e-7);
+  EXPECT_NEAR(f.clamp_reaction_W.z(), 0.0, 1e-7);
+  EXPECT_LT(world.kineticEnergy(), 1e-12);
+  // 26 supported vertices (two rings of 12, two cap apexes) of 40 N/m under 4 mN: a 3.8 um shift.
+  EXPECT_GT(world.maxDisplacement(), 0.004 / (26 * 40.0));
+  // The same load on rigid pins: the clamps carry it too, with less displacement.
+  std::string rigid = scene;
+  rigid.replace(rigid.find(R"(, "stiffness": 40)"), std::string(R"(, "stiffness": 40)").size(), "");
+  World pinned = World::fromSceneJson(rigid);
+  for (int k = 0; k < 400; ++k) ASSERT_TRUE(pinned.step());
+  EXPECT_NEAR(pinned.forces().clamp_reaction_W.y(), 0.004, 1e-7);
+  EXPECT_LT(pinned.maxDisplacement(), world.maxDisplacement());
 }
 
 TEST(SceneErrorTest, HostileInputNeitherCrashesNorHangs) {

@@ -59,6 +59,15 @@ void validate(const MassSpringModel& model) {
     if (!std::isfinite(ls.damping[e]) || ls.damping[e] < 0) throw InputError(name("linear spring", e), "damping must be finite and >= 0");
     if (!ls.offset[e].allFinite()) throw InputError(name("linear spring", e), "non-finite offset");
   }
+  const SupportSet& sup = model.supports;
+  if (sup.stiffness.size() != sup.node.size()) throw InputError("supports", "node and stiffness must have one entry per support");
+  for (int e = 0; e < sup.size(); ++e) {
+    const int node = sup.node[e];
+    if (node < 0 || node >= n) throw InputError(name("support", e), "node index out of range");
+    if (!std::isfinite(sup.stiffness[e]) || !(sup.stiffness[e] > 0))
+      throw InputError(name("support", e), "stiffness must be finite and > 0 N/m, got " + std::to_string(sup.stiffness[e]));
+    if (model.pinned[node]) throw InputError(name("support", e), "node " + std::to_string(node) + " is pinned (a rigid pin already holds it)");
+  }
   if (!model.gravity.allFinite()) throw InputError("gravity", "non-finite");
 }
 
@@ -213,6 +222,11 @@ void computeForces(const MassSpringModel& model, const Points3& x, const Points3
       if (nd[k] >= 0) f.col(nd[k]) -= a[k] * g_e;
     }
   }
+  const SupportSet& sup = model.supports;
+  for (int e = 0, m = sup.size(); e < m; ++e) {
+    const int i = sup.node[e];
+    f.col(i) -= sup.stiffness[e] * (x.col(i) - model.rest_positions.col(i));
+  }
 }
 
 double elasticEnergy(const MassSpringModel& model, const Points3& x) {
@@ -236,7 +250,22 @@ double elasticEnergy(const MassSpringModel& model, const Points3& x) {
     }
     energy += 0.5 * ls.stiffness[e] * stretch.squaredNorm();
   }
+  const SupportSet& sup = model.supports;
+  for (int e = 0; e < sup.size(); ++e) {
+    const int i = sup.node[e];
+    energy += 0.5 * sup.stiffness[e] * (x.col(i) - model.rest_positions.col(i)).squaredNorm();
+  }
   return energy;
+}
+
+Vec3 supportReaction(const MassSpringModel& model, const Points3& x) {
+  Vec3 total = Vec3::Zero();
+  const SupportSet& sup = model.supports;
+  for (int e = 0; e < sup.size(); ++e) {
+    const int i = sup.node[e];
+    total -= sup.stiffness[e] * (x.col(i) - model.rest_positions.col(i));
+  }
+  return total;
 }
 
 double kineticEnergy(const MassSpringModel& model, const Points3& v) {
@@ -311,6 +340,8 @@ void appendStiffness(const MassSpringModel& model, const Points3& x, double scal
   }
   appendBendingOuter(model, x, scale, [&](int e) { return model.bending.stiffness[e]; }, out);
   appendLinearOuter(model, scale, [&](int e) { return model.linear.stiffness[e]; }, out);
+  const SupportSet& sup = model.supports;
+  for (int e = 0; e < sup.size(); ++e) appendBlock(out, sup.node[e], sup.node[e], scale * sup.stiffness[e] * Mat3::Identity());
 }
 
 void appendDamping(const MassSpringModel& model, const Points3& x, double scale,

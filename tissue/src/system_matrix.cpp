@@ -181,6 +181,12 @@ void SystemMatrix::assemble(const MassSpringModel& model, const Points3& x, doub
     }
   }
   assembleLinear(model, damping_scale, stiffness_scale);
+  // Soft supports: k I on the node's own diagonal block, which every node has.
+  const SupportSet& sup = model.supports;
+  for (int e = 0; e < sup.size(); ++e) {
+    const int i = sup.node[e];
+    if (!pinned_[i]) addScaledIdentity(diagonal_[i], i, stiffness_scale * sup.stiffness[e]);
+  }
 }
 
 void SystemMatrix::assembleLinear(const MassSpringModel& model, double damping_scale, double stiffness_scale) {

@@ -33,7 +33,8 @@ enum class ModelKind {
 };
 const char* toString(ModelKind kind);
 
-// Pinned (clamped) vertices.
+// Pinned (clamped) vertices: rigidly, or through a soft support when
+// `stiffness` is set (surface model only).
 struct PinDef {
   enum class Kind { kEnds, kVertices, kBox };
   Kind kind = Kind::kEnds;
@@ -42,6 +43,9 @@ struct PinDef {
   double end_extent = 0.0;
   std::vector<int> vertices;  // kVertices
   Vec3 box_min = Vec3::Zero(), box_max = Vec3::Zero();  // kBox, m
+  // N/m per vertex, finite and > 0: each selected vertex is free but tied to its
+  // rest position by a zero-length spring (tissue::SupportSet). Absent: rigid pin.
+  std::optional<double> stiffness;
 };
 
 struct TissueDef {

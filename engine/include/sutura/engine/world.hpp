@@ -35,7 +35,7 @@ struct RenderData {
 // Forces acting on the tissue this step, world frame, newtons.
 struct ForceReadout {
   Vec3 external_load_W = Vec3::Zero();  // scripted + user loads
-  Vec3 clamp_reaction_W = Vec3::Zero();  // total force the pinned nodes exert on the tissue
+  Vec3 clamp_reaction_W = Vec3::Zero();  // total force the pins (rigid and soft) exert on the tissue
   // Scenes with tools (zero otherwise). Contact forces are not in external_load_W.
   Vec3 contact_force_W = Vec3::Zero();  // total penalty force of the tool contacts on the tissue this step
   // Total force the tissue exerts on the tools this step (the resultant of the

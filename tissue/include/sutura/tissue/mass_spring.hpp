@@ -68,10 +68,29 @@ struct LinearSpringSet {
   }
 };
 
+// Soft supports: node i tied to its rest position by a zero-length 3-D spring,
+// E = 1/2 k |x_i - x_rest_i|^2, force -k (x_i - x_rest_i), Hessian k I on the
+// node's diagonal block (always in the system's pattern). A clamp through soft
+// tissue or a compliant fixture, where a pin would be rigid. A supported node is
+// free (not pinned); its support's force on it is the clamp's reaction.
+// Indices are node ids: a cut that appends duplicates keeps them valid (the
+// duplicates are not supported). The LR and hybrid bodies do not read this set.
+struct SupportSet {
+  std::vector<int> node;
+  std::vector<double> stiffness;  // N/m, finite and > 0
+
+  int size() const { return static_cast<int>(node.size()); }
+  void add(int i, double k) {
+    node.push_back(i);
+    stiffness.push_back(k);
+  }
+};
+
 struct MassSpringModel {
   std::vector<double> mass;         // kg per node
   std::vector<double> drag;         // N s/m per node (d_i of eq. 1)
   std::vector<std::uint8_t> pinned; // 1: node held at its rest position
+  SupportSet supports;              // soft supports to the rest position (free nodes only)
   SpringSet springs;
   BendingSet bending;
   LinearSpringSet linear;
@@ -87,7 +106,8 @@ struct MassSpringModel {
 };
 
 // Throws InputError naming the element on negative or non-finite parameters,
-// zero mass on a free node, out-of-range indices or mismatched array sizes.
+// zero mass on a free node, out-of-range indices or mismatched array sizes, and
+// on a support that is not finite and > 0 or that sits on a pinned node.
 void validate(const MassSpringModel& model);
 
 struct MassSpringState {
@@ -104,12 +124,15 @@ double dihedralAngle(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3&
 double dihedralAngleGradient(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1,
                              std::array<Vec3, 4>& grad);
 
-// Total force on every node: springs, bending, damping, drag, gravity and f_ext.
-// Pinned nodes receive their force too (it is the clamp's reaction).
+// Total force on every node: springs, bending, supports, damping, drag, gravity
+// and f_ext. Pinned nodes receive their force too (it is the clamp's reaction).
 void computeForces(const MassSpringModel& model, const Points3& x, const Points3& v, const Points3& f_ext,
                    Points3& f);
 
+// Springs, bending, linear springs and supports.
 double elasticEnergy(const MassSpringModel& model, const Points3& x);
+// N, total force the soft supports exert on the tissue at x: sum -k (x_i - x_rest_i).
+Vec3 supportReaction(const MassSpringModel& model, const Points3& x);
 double kineticEnergy(const MassSpringModel& model, const Points3& v);
 
 // -df/dx (tangent stiffness) and -df/dv (damping) as 3n x 3n triplets, scaled
