@@ -82,9 +82,15 @@ void CuttingStage::finish(World::Impl& w) {
   w.collision_world->applyRemap(edit.remap, w.state.x, w.mesh.triangles);
   readout.collision_remap_us = microsecondsSince(t0);
   t0 = Clock::now();
-  // The sparsity pattern changed with the split: a new integrator (pattern,
-  // ordering; its factorisation is made on its first step).
-  w.integrator = tissue::Integrator(w.model, w.scene.tissue.integrator);
+  if (w.localized) {
+    // The LR or hybrid body takes the edited wall; its region system is
+    // rebuilt at the next step (bindings, centerline cut, held lips).
+    w.localized->applyIncision(w.mesh, w.model, w.state.x, w.state.v, edit);
+  } else {
+    // The sparsity pattern changed with the split: a new integrator (pattern,
+    // ordering; its factorisation is made on its first step).
+    w.integrator = tissue::Integrator(w.model, w.scene.tissue.integrator);
+  }
   readout.solver_rebuild_us = microsecondsSince(t0);
   ++readout.edits;
   readout.components = edit.component_count;

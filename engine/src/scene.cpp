@@ -344,6 +344,9 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
                                                         std::to_string(static_cast<int>(scene.tissue.model)));
   }
   tissue::validate(scene.tissue.integrator, tissue.field("integrator").str());
+  if (!std::isfinite(scene.tissue.prestretch) || scene.tissue.prestretch < 0.5 || scene.tissue.prestretch > 1.5)
+    throw InputError(tissue.field("prestretch").str(),
+                     "axial stretch factor must be in [0.5, 1.5] (1: none), got " + formatNumber(scene.tissue.prestretch));
   {
     const FieldPath l = tissue.field("localization");
     const tissue::LocalizationDef& d = scene.tissue.localization;
@@ -377,6 +380,9 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
                                std::string(toString(scene.tissue.model)) + "\"; remove the stiffness for a rigid pin");
     // A cut duplicates vertices (and may rebuild the model): the copies would carry no support.
     if (scene.cutting) throw InputError(at, "soft pins and cutting in one scene are not supported yet");
+    // A soft pin holds its vertices at the stress-free rest shape, not the stretched one.
+    if (scene.tissue.prestretch != 1.0)
+      throw InputError(at, "soft pins hold the stress-free rest shape; a prestretched tissue takes rigid pins");
   }
 
   const FieldPath loads = root.field("loads");
@@ -398,8 +404,6 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
       const std::string field = e.where().substr(e.where().find_last_of(".:") + 1);
       throw InputError(c.field(field).str(), messageOf(e));
     }
-    if (scene.tissue.model != ModelKind::kSurface)
-      throw InputError(c.str(), "cutting needs the \"surface\" tissue model (lr and hybrid bodies are not cut yet)");
     int scalpels = 0;
     for (const ToolDef& t : scene.tools) scalpels += t.kind == tools::ToolKind::kScalpel;
     if (scalpels != 1) throw InputError(c.str(), "cutting needs exactly one scalpel in /tools, found " + std::to_string(scalpels));
@@ -744,7 +748,8 @@ void readCenterline(const json& j, const std::string& where, tissue::CenterlineD
 
 void readTissue(const json& j, const std::string& where, const std::string& base_dir, TissueDef& tissue) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"mesh", "material", "model", "integrator", "pins", "localization", "centerline"});
+  Reader::checkKeys(j, where, {"mesh", "material", "model", "integrator", "pins", "localization", "centerline", "prestretch"});
+  optional(j, where, "prestretch", tissue.prestretch, numberIn(""));
   if (const json* l = Reader::find(j, "localization")) readLocalization(*l, where + "/localization", tissue.localization);
   if (const json* c = Reader::find(j, "centerline")) readCenterline(*c, where + "/centerline", tissue.centerline);
   if (const json* mesh = Reader::find(j, "mesh")) readMesh(*mesh, where + "/mesh", base_dir, tissue);

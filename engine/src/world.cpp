@@ -1,5 +1,7 @@
 #include "world_impl.hpp"
 
+#include <algorithm>
+
 namespace sutura {
 
 World::World(const SceneDef& scene) : impl_(std::make_unique<Impl>(scene)) {}
@@ -142,6 +144,15 @@ double World::maxDisplacement() const {
 }
 CutReadout World::cutting() const { return impl_->cutting ? impl_->cutting->readout : CutReadout{}; }
 double World::totalMass() const { return impl_->model.totalMass(); }
+std::vector<int> World::regionVertices() const {
+  if (!impl_->localized) return {};
+  std::vector<int> r = impl_->localized->regionVertices();
+  std::sort(r.begin(), r.end());
+  return r;
+}
+std::vector<int> World::reshapingVertices() const {
+  return impl_->localized ? impl_->localized->reshapingVertices() : std::vector<int>{};
+}
 
 int World::vertexCount() const { return impl_->model.nodeCount(); }
 

@@ -338,7 +338,16 @@ struct World::Impl {
         state(tissue::makeState(model)),
         integrator(model, scene.tissue.integrator),
         loads(resolveLoads(scene, mesh, model.pinned)) {
-    buildLocalized();
+    if (scene.tissue.prestretch != 1.0) {
+      // Mounted stretched: the state (and so the pins) starts at the stretched
+      // points, the springs keep the mesh's stress-free lengths.
+      const tissue::AxialStretch stretch = tissue::axialStretch(mesh, scene.tissue.prestretch);
+      state.x = stretch.apply(state.x);
+      buildLocalized();
+      if (localized) localized->prestretch(stretch);
+    } else {
+      buildLocalized();
+    }
     buildTools();
     if (scene.cutting) cutting.emplace(CuttingStage::make(*this));
     if (SutureStage::wanted(scene)) suture_stage.emplace(*this);

@@ -577,6 +577,31 @@ TEST(SceneValidateTest, TissueFields) {
   def = {};
   def.tissue.model = static_cast<ModelKind>(9);
   EXPECT_EQ(validateError(def), "SceneDef::tissue.model");
+  for (const double bad : {0.0, 2.0, -1.0, std::numeric_limits<double>::quiet_NaN()}) {
+    def = {};
+    def.tissue.prestretch = bad;
+    EXPECT_EQ(validateError(def), "SceneDef::tissue.prestretch") << bad;
+  }
+  def = {};
+  def.tissue.prestretch = 1.05;
+  EXPECT_NO_THROW(validate(def));
+}
+
+TEST(SceneValidateTest, PrestretchInTheSceneFile) {
+  EXPECT_EQ(parseScene(R"({"tissue": {"prestretch": 1.03}})").tissue.prestretch, 1.03);
+  EXPECT_EQ(parseScene(R"({"tissue": {}})").tissue.prestretch, 1.0);
+  try {
+    parseScene(R"({"tissue": {"prestretch": 3}})");
+    FAIL() << "prestretch 3 accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.where()), "/tissue/prestretch");
+  }
+  try {
+    parseScene(R"({"tissue": {"prestretch": 1.05, "pins": [{"kind": "ends", "stiffness": 100}]}})");
+    FAIL() << "soft pins on a prestretched tissue accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.where()), "/tissue/pins/0/stiffness");
+  }
 }
 
 TEST(SceneValidateTest, PinsAndLoads) {

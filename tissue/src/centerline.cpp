@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 namespace sutura::tissue {
 
@@ -36,6 +38,7 @@ Centerline buildCenterline(const TriangleMesh& mesh, const std::vector<std::uint
   if (node_count < 2) throw InputError("centerline.node_count", "needs at least 2 nodes, got " + std::to_string(node_count));
   line.real_count = node_count;
   line.spacing = (s1 - s0) / (node_count - 1);
+  line.segment_cut.assign(node_count - 1, 0);
 
   const int n = mesh.vertexCount();
   line.binding.resize(n);
@@ -80,9 +83,16 @@ void centerlineFrames(const Centerline& line, const Points3& p, std::vector<Eige
   for (int c = 0; c < n; ++c) {
     // Central differences everywhere; at a clamped end the ghost node stands in
     // for the missing neighbour, so the end frame is as accurate as the others.
+    // Beside a cut segment the difference is one-sided, within the node's piece.
     int a = c - 1, b = c + 1;
     if (a < 0) a = line.ghost_start >= 0 ? line.ghost_start : 0;
     if (b >= n) b = line.ghost_end >= 0 ? line.ghost_end : n - 1;
+    if (line.segmentCut(c - 1)) a = c;
+    if (line.segmentCut(c)) b = c;
+    if (a == b) {  // a node cut off on both sides keeps its rest orientation
+      frames[c] = Eigen::Quaterniond::Identity();
+      continue;
+    }
     const Vec3 tangent = p.col(b) - p.col(a);
     const Vec3 rest_tangent = line.rest.col(b) - line.rest.col(a);
     frames[c] = Eigen::Quaterniond::FromTwoVectors(rest_tangent, tangent);
@@ -100,6 +110,84 @@ Eigen::Quaterniond blendedFrame(const std::vector<Eigen::Quaterniond>& frames, c
 
 Vec3 rebuildPoint(const Points3& p, const std::vector<Eigen::Quaterniond>& frames, const SurfaceBinding& b) {
   return (1.0 - b.weight) * p.col(b.segment) + b.weight * p.col(b.segment + 1) + blendedFrame(frames, b) * b.rest_offset;
+}
+
+SurfaceBinding bindToCenterline(const Centerline& line, const Vec3& p_rest) {
+  const Vec3 origin = line.rest.col(0);
+  const double s = (p_rest - origin).dot(line.axis) / line.spacing;
+  SurfaceBinding b;
+  b.segment = std::clamp(static_cast<int>(std::floor(s)), 0, line.real_count - 2);
+  b.weight = std::clamp(s - b.segment, 0.0, 1.0);
+  b.rest_offset = p_rest - (origin + (b.segment + b.weight) * line.spacing * line.axis);
+  return b;
+}
+
+SurfaceBinding bindToNode(const Centerline& line, int node, const Vec3& p_rest) {
+  SurfaceBinding b;
+  b.segment = node < line.real_count - 1 ? node : node - 1;
+  b.weight = node < line.real_count - 1 ? 0.0 : 1.0;
+  b.rest_offset = p_rest - line.rest.col(node);
+  return b;
+}
+
+std::vector<int> cutCenterline(Centerline& line, const std::vector<int>& component, int count, const Points3& rest,
+                               const std::vector<double>& mass) {
+  const int n = line.real_count;
+  const int vertices = static_cast<int>(line.binding.size());
+  if (static_cast<int>(component.size()) != vertices || rest.cols() != vertices || static_cast<int>(mass.size()) != vertices)
+    throw InputError("cutCenterline", "component, rest positions and masses must have one entry per bound vertex");
+  // Owner of each node: the component with the most mass bound to it.
+  std::vector<double> bound(static_cast<std::size_t>(n) * count, 0.0);
+  for (int v = 0; v < vertices; ++v) {
+    const SurfaceBinding& b = line.binding[v];
+    const int k = component[v];
+    if (k < 0 || k >= count) throw InputError("cutCenterline", "vertex " + std::to_string(v) + " has component " + std::to_string(k));
+    bound[static_cast<std::size_t>(b.segment) * count + k] += (1.0 - b.weight) * mass[v];
+    bound[static_cast<std::size_t>(b.segment + 1) * count + k] += b.weight * mass[v];
+  }
+  std::vector<int> owner(n, -1);
+  for (int c = 0; c < n; ++c) {
+    double best = 0.0;
+    for (int k = 0; k < count; ++k) {
+      if (bound[static_cast<std::size_t>(c) * count + k] > best) {
+        best = bound[static_cast<std::size_t>(c) * count + k];
+        owner[c] = k;
+      }
+    }
+  }
+  // A node no mass is bound to goes with its lower neighbour's owner (then the upper's).
+  for (int c = 1; c < n; ++c) if (owner[c] < 0) owner[c] = owner[c - 1];
+  for (int c = n - 2; c >= 0; --c) if (owner[c] < 0) owner[c] = owner[c + 1];
+  std::vector<int> newly_cut;
+  for (int c = 0; c + 1 < n; ++c) {
+    if (owner[c] != owner[c + 1] && !line.segment_cut[c]) {
+      line.segment_cut[c] = 1;
+      newly_cut.push_back(c);
+    }
+  }
+  // Re-bind every vertex that leans on a node of another piece, or across a cut.
+  for (int v = 0; v < vertices; ++v) {
+    SurfaceBinding& b = line.binding[v];
+    const int k = component[v];
+    const bool lower = b.weight < 1.0, upper = b.weight > 0.0;
+    const bool foreign = (lower && owner[b.segment] != k) || (upper && owner[b.segment + 1] != k) ||
+                         (lower && upper && line.segment_cut[b.segment]);
+    if (!foreign) continue;
+    // The nearest node of its own piece, measured along the axis from its binding point.
+    const double at = b.segment + b.weight;
+    int best = -1;
+    double best_distance = std::numeric_limits<double>::infinity();
+    for (int c = 0; c < n; ++c) {
+      if (owner[c] != k) continue;
+      const double d = std::abs(c - at);
+      if (d < best_distance) {
+        best_distance = d;
+        best = c;
+      }
+    }
+    if (best >= 0) b = bindToNode(line, best, rest.col(v));
+  }
+  return newly_cut;
 }
 
 }  // namespace sutura::tissue

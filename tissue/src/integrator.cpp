@@ -5,6 +5,7 @@
 #include <Eigen/SparseCholesky>
 
 #include <cmath>
+#include <limits>
 #include <optional>
 
 namespace sutura::tissue {
@@ -90,8 +91,28 @@ void addContactStiffness(const MassSpringModel& model, std::span<const ContactSp
 
 }  // namespace
 
+// The force residual a converged step cannot go below: the round-off of the
+// spring forces. Each spring's force carries an error of about k |x| eps (its
+// length is a difference of coordinates of size |x|), and they add in
+// quadrature over the springs. A stiff centerline (1e4 N/m stretch, 3e4 N/m
+// curvature springs with coefficients 1, -2, 1) sits near 1e-11 N on the
+// vessel: a fixed 1e-13 N floor made such steps spend the whole Newton budget
+// refactorising on noise.
+double roundOffForce(const MassSpringModel& model) {
+  constexpr double kFloor = 1e-13;  // N, the floor of a soft surface alone
+  const double extent = model.rest_positions.size() > 0 ? model.rest_positions.cwiseAbs().maxCoeff() : 0.0;
+  double sum = 0.0;
+  for (double k : model.springs.stiffness) sum += k * k;
+  for (int e = 0; e < model.linear.size(); ++e) {
+    double a = 0.0;
+    for (double c : model.linear.coefficients[e]) a += std::abs(c);
+    sum += (a * model.linear.stiffness[e]) * (a * model.linear.stiffness[e]);
+  }
+  return std::max(kFloor, std::numeric_limits<double>::epsilon() * extent * std::sqrt(sum));
+}
+
 struct Integrator::Impl {
-  explicit Impl(const MassSpringModel& model) : system(model) {}
+  explicit Impl(const MassSpringModel& model) : system(model), round_off_force(roundOffForce(model)) {}
   detail::SystemMatrix system;
   Points3 force;
   Points3 x_trial, v_trial;
@@ -104,6 +125,7 @@ struct Integrator::Impl {
   MassSpringState saved;
   Eigen::VectorXd dv, r, delta, trial_dv;
   double last_rate = 0.0;
+  double round_off_force;  // N, see roundOffForce
   // Fast implicit: the matrix M + h C0 + h^2 K0 at the rest configuration, factored once per h.
   std::optional<double> prefactored_h;
   bool prefactored_analyzed = false;
@@ -118,6 +140,7 @@ struct Integrator::Impl {
     last_rate = 0.0;
     prefactored_h.reset();
     prefactored_analyzed = false;
+    round_off_force = roundOffForce(model);
   }
 };
 
@@ -205,13 +228,12 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       // The first residual is the net force on the free nodes: in free motion
       // after the loads are gone (a cut piece recoiling) it is all internal and
       // the load scale alone would ask for 1e-9 of nothing; a thousandth of it
-      // keeps loaded steps as strict as before. Under kRoundOffForce (N) the
-      // residual is round-off of the spring forces (k |e| ulp ~ 1e-16 N per spring)
-      // and counts as converged: a body come to rest otherwise spent the whole
-      // iteration budget refactorising on noise.
-      constexpr double kRoundOffForce = 1e-13;
+      // keeps loaded steps as strict as before. Under the round-off of the
+      // spring forces (roundOffForce) the residual is noise and counts as
+      // converged: a body come to rest otherwise spent the whole iteration
+      // budget refactorising on it.
       const double scale = std::max(load_scale, 1e-3 * res);
-      const double target = std::max(def_.newton_tolerance * scale, kRoundOffForce);
+      const double target = std::max(def_.newton_tolerance * scale, s.round_off_force);
       const int max_iterations = newton ? def_.max_newton_iterations : def_.chord_iterations;
       int it = 0;
       double rate = s.last_rate;  // residual ratio of the last iteration

@@ -83,6 +83,13 @@ struct LocalizedBody::Impl {
   double radius = 0.0;
   std::vector<int> loaded;  // vertices with a load at the last rebuild
   std::vector<int> held;    // always simulated (holdVertices)
+  std::vector<int> reshaping;                  // kept simulated after a cut until settled (applyIncision)
+  std::vector<std::uint8_t> is_reshaping;
+  int reshapes = 0;
+  std::vector<int> probe_vertices;             // the vertices settleReshaped checked last
+  Points3 reshape_probe;                       // their positions at that check
+  int quiet_checks = 0;                        // checks in a row they stayed put
+  Points3 anchor;                              // LR: where a vertex sits when not simulated (rest until a cut)
   std::vector<int> contact_nodes;              // this step's contact-spring nodes: loads for the regions
   std::vector<ContactSpring> sub_springs;      // the same springs on sub-system nodes
   std::vector<std::uint8_t> is_held;
@@ -121,6 +128,8 @@ struct LocalizedBody::Impl {
     in_region.assign(surface.nodeCount(), 0);
     in_sub.assign(surface.nodeCount(), 0);
     is_held.assign(surface.nodeCount(), 0);
+    is_reshaping.assign(surface.nodeCount(), 0);
+    anchor = surface.rest_positions;
     radius = ldef.initial_radius;
     // Ten times the mean edge spring: stiff against the wall, so the boundary
     // layer follows its centerline point, yet well conditioned in the solve.
@@ -160,7 +169,7 @@ struct LocalizedBody::Impl {
   }
 
   Vec3 unsimulated(int v) const {
-    if (kind == LocalizedKind::kLR) return surface.rest_positions.col(v);
+    if (kind == LocalizedKind::kLR) return anchor.col(v);
     return rebuildPoint(P, frames, line.binding[v]);
   }
 
@@ -232,6 +241,7 @@ struct LocalizedBody::Impl {
     };
     for (int v : vertices) include(v);
     for (int v : held) include(v);
+    for (int v : reshaping) include(v);
     std::sort(region.begin(), region.end());
     const int n = surface.nodeCount();
     sub_of.assign(n, -1);
@@ -287,7 +297,9 @@ struct LocalizedBody::Impl {
       sub.mass[k] = surface.mass[v];
       sub.drag[k] = surface.drag[v];
       sub.pinned[k] = (k >= region_count && !hybrid) || surface.pinned[v] ? 1 : 0;
-      sub.rest_positions.col(k) = surface.rest_positions.col(v);
+      // An LR boundary vertex is held where it sits unsimulated (its anchor).
+      sub.rest_positions.col(k) = k >= region_count && !hybrid && !surface.pinned[v] ? anchor.col(v)
+                                                                                     : surface.rest_positions.col(v);
     }
     for (int e : springs_used) sub.springs.add(sub_of[s.i[e]], sub_of[s.j[e]], s.stiffness[e], s.rest_length[e], s.damping[e]);
     for (int e : hinges_used) {
@@ -331,6 +343,7 @@ struct LocalizedBody::Impl {
       auto uncovered = [&](int c) { return c < line.real_count && bound[c] > 0 ? 1.0 - covered[c] / bound[c] : 1.0; };
       const int last = line.real_count - 1;
       for (int c = 0; c < last; ++c) {
+        if (line.segmentCut(c)) continue;
         const double k = cdef.stretch_stiffness * 0.5 * (uncovered(c) + uncovered(c + 1));
         sub.springs.add(o + c, o + c + 1, k, line.spacing, beta * k);
       }
@@ -338,9 +351,14 @@ struct LocalizedBody::Impl {
         const double k = cdef.bending_stiffness * uncovered(m);
         sub.linear.add({o + a, o + m, o + c}, {1.0, -2.0, 1.0}, Vec3::Zero(), k, beta * k);
       };
-      for (int c = 1; c < last; ++c) addBend(c - 1, c, c + 1);
-      if (line.ghost_start >= 0) addBend(line.ghost_start, 0, 1);
-      if (line.ghost_end >= 0) addBend(last - 1, last, line.ghost_end);
+      // No bending spring spans a cut; a node cut off on both sides is pinned
+      // (nothing else would hold it).
+      for (int c = 1; c < last; ++c)
+        if (!line.segmentCut(c - 1) && !line.segmentCut(c)) addBend(c - 1, c, c + 1);
+      if (line.ghost_start >= 0 && !line.segmentCut(0)) addBend(line.ghost_start, 0, 1);
+      if (line.ghost_end >= 0 && !line.segmentCut(last - 1)) addBend(last - 1, last, line.ghost_end);
+      for (int c = 0; c <= last; ++c)
+        if ((c == 0 || line.segmentCut(c - 1)) && (c == last || line.segmentCut(c)) && last > 0) sub.pinned[o + c] = 1;
       for (int k = 0; k < centerline_offset; ++k) {
         const int v = sub_vertex[k];
         if (surface.pinned[v]) continue;
@@ -483,6 +501,7 @@ struct LocalizedBody::Impl {
     if (forced || ldef.simulate_all || ++frames_since_check < ldef.check_interval) return;
     frames_since_check = 0;
     const std::vector<int> now = currentLoads();
+    settleReshaped(now);  // first: a re-shaped vertex sits on its unsimulated shape
     double peak = 0.0, boundary = 0.0;
     std::vector<double> offset(X.cols(), 0.0);
     for (int v : region) {
@@ -502,7 +521,7 @@ struct LocalizedBody::Impl {
     std::vector<int> keep;
     int released = 0;
     for (int v : region) {
-      const bool near_load = d[v] <= radius || is_held[v];
+      const bool near_load = d[v] <= radius || is_held[v] || is_reshaping[v];
       const bool settled = offset[v] < ldef.release_tolerance && V.col(v).norm() * 1e-3 < ldef.release_tolerance;
       if (near_load || !settled) {
         keep.push_back(v);
@@ -521,6 +540,132 @@ struct LocalizedBody::Impl {
       if (now.empty()) radius = ldef.initial_radius;
       rebuild(keep);
     }
+  }
+
+  // After a cut: once the vertices near it have settled with no load near
+  // them, their settled shape becomes their unsimulated shape (the cut's new
+  // rest shape), so that releasing them does not close the lips again.
+  void settleReshaped(const std::vector<int>& loads) {
+    if (reshaping.empty()) return;
+    // What is checked and re-shaped: the vertices near the cut and, when
+    // nothing loads the body, the whole region (a prestressed wall redistributes
+    // its tension well beyond the cut, and a region in equilibrium under no load
+    // is the cut body's new unloaded shape).
+    std::vector<int> probe = reshaping;
+    if (loads.empty()) {
+      probe.insert(probe.end(), region.begin(), region.end());
+      std::sort(probe.begin(), probe.end());
+      probe.erase(std::unique(probe.begin(), probe.end()), probe.end());
+    }
+    // Settled: none of them moved more than a tenth of release_tolerance over
+    // a check interval, three checks in a row. (A speed test alone passes during
+    // the slow creep that follows a recoil under stiffness-proportional damping,
+    // long before the lips stop opening.)
+    double moved = std::numeric_limits<double>::infinity();
+    if (probe == probe_vertices) {
+      moved = 0.0;
+      for (std::size_t k = 0; k < probe.size(); ++k)
+        moved = std::max(moved, (X.col(probe[k]) - reshape_probe.col(static_cast<Eigen::Index>(k))).norm());
+    }
+    reshape_probe.resize(3, static_cast<Eigen::Index>(probe.size()));
+    for (std::size_t k = 0; k < probe.size(); ++k) reshape_probe.col(static_cast<Eigen::Index>(k)) = X.col(probe[k]);
+    probe_vertices = probe;
+    quiet_checks = moved < 0.1 * ldef.release_tolerance ? quiet_checks + 1 : 0;
+    if (quiet_checks < 3) return;
+    if (!loads.empty()) {
+      const std::vector<double> d = adjacency.distances(reshaping, ldef.max_radius);
+      for (int v : loads)
+        if (d[v] <= ldef.max_radius) return;
+    }
+    for (int v : probe) {
+      is_reshaping[v] = 0;
+      if (surface.pinned[v]) continue;
+      if (kind == LocalizedKind::kLR) {
+        anchor.col(v) = X.col(v);
+        continue;
+      }
+      SurfaceBinding& b = line.binding[v];
+      const Vec3 on_line = (1.0 - b.weight) * P.col(b.segment) + b.weight * P.col(b.segment + 1);
+      b.rest_offset = blendedFrame(frames, b).conjugate() * (X.col(v) - on_line);
+    }
+    reshaping.clear();
+    probe_vertices.clear();
+    reshape_probe.resize(3, 0);
+    quiet_checks = 0;
+    ++reshapes;
+  }
+
+  void applyIncision(const TriangleMesh& m, const MassSpringModel& s, const Points3& x, const Points3& v,
+                     const IncisionResult& edit) {
+    const int n_old = surface.nodeCount(), n = s.nodeCount();
+    if (n < n_old || m.vertexCount() != n || x.cols() != n || v.cols() != n) {
+      throw InputError("LocalizedBody::applyIncision", "an incision only appends vertices: had " + std::to_string(n_old) +
+                                                           ", got model " + std::to_string(n) + ", mesh " +
+                                                           std::to_string(m.vertexCount()) + ", positions " +
+                                                           std::to_string(x.cols()) + ", velocities " + std::to_string(v.cols()));
+    }
+    for (const auto& [copy, original] : edit.duplicates) {
+      if (copy < n_old || copy >= n || original < 0 || original >= n_old)
+        throw InputError("LocalizedBody::applyIncision", "duplicate (" + std::to_string(copy) + ", " +
+                                                             std::to_string(original) + ") is not an appended copy");
+    }
+    validate(s);
+    mesh = m;
+    surface = s;
+    adjacency = Adjacency(surface);
+    X = x;
+    V = v;
+    F.conservativeResize(3, n);
+    F.rightCols(n - n_old).setZero();
+    anchor.conservativeResize(3, n);
+    in_region.resize(n, 0);
+    in_sub.resize(n, 0);
+    is_held.resize(n, 0);
+    is_reshaping.resize(n, 0);
+    if (kind == LocalizedKind::kHybrid) line.binding.resize(n);
+    for (const auto& [copy, original] : edit.duplicates) {
+      anchor.col(copy) = anchor.col(original);
+      if (in_region[original]) {
+        in_region[copy] = 1;
+        region.push_back(copy);
+      }
+      if (is_held[original]) {
+        is_held[copy] = 1;
+        held.push_back(copy);
+      }
+      if (kind == LocalizedKind::kHybrid) line.binding[copy] = line.binding[original];
+    }
+    for (int u : edit.snapped) {
+      anchor.col(u) = surface.rest_positions.col(u);
+      if (kind == LocalizedKind::kHybrid) line.binding[u] = bindToCenterline(line, surface.rest_positions.col(u));
+    }
+    if (kind == LocalizedKind::kHybrid && edit.component_count > 1) {
+      if (static_cast<int>(edit.component.size()) != n)
+        throw InputError("LocalizedBody::applyIncision", "component labels: expected " + std::to_string(n) + ", got " +
+                                                             std::to_string(edit.component.size()));
+      cutCenterline(line, edit.component, edit.component_count, surface.rest_positions, surface.mass);
+    }
+    // Everything near the cut stays simulated until it has settled.
+    std::vector<int> seeds = edit.snapped;
+    for (const auto& [copy, original] : edit.duplicates) {
+      seeds.push_back(copy);
+      seeds.push_back(original);
+    }
+    for (const auto& e : edit.lip_edges) seeds.insert(seeds.end(), e.begin(), e.end());
+    for (int u : ballAround(seeds, ldef.initial_radius)) {
+      if (!is_reshaping[u]) {
+        is_reshaping[u] = 1;
+        reshaping.push_back(u);
+      }
+    }
+    if (kind == LocalizedKind::kHybrid) {
+      centerlineFrames(line, P, frames);
+      groupBindings();
+    }
+    probe_vertices.clear();
+    reshape_probe.resize(3, 0);
+    quiet_checks = 0;
+    dirty = true;
   }
 };
 
@@ -569,6 +714,25 @@ void LocalizedBody::clearHeld() {
   impl_->held.clear();
 }
 const RegionReport& LocalizedBody::regionReport() const { return impl_->report; }
+void LocalizedBody::prestretch(const AxialStretch& stretch) {
+  Impl& b = *impl_;
+  b.X = stretch.apply(b.X);
+  b.anchor = stretch.apply(b.anchor);
+  if (b.kind == LocalizedKind::kHybrid) {
+    // The rebuilt surface of the stretched centerline is the stretched surface:
+    // rest offsets are perpendicular to the axis on a ring-structured vessel.
+    b.P = stretch.apply(b.P);
+    centerlineFrames(b.line, b.P, b.frames);
+  }
+  b.dirty = true;
+}
+
+void LocalizedBody::applyIncision(const TriangleMesh& mesh, const MassSpringModel& surface, const Points3& x,
+                                  const Points3& v, const IncisionResult& edit) {
+  impl_->applyIncision(mesh, surface, x, v, edit);
+}
+const std::vector<int>& LocalizedBody::reshapingVertices() const { return impl_->reshaping; }
+int LocalizedBody::reshapes() const { return impl_->reshapes; }
 Vec3 LocalizedBody::unsimulatedPosition(int vertex) const { return impl_->unsimulated(vertex); }
 
 void LocalizedBody::setRegion(const std::vector<int>& vertices) {

@@ -247,4 +247,24 @@ void saveObj(const std::string& path, const Points3& vertices, const std::vector
   if (std::fclose(file) != 0) throw InputError(path, "write failed");
 }
 
+Points3 AxialStretch::apply(const Points3& p) const {
+  Points3 out = p;
+  for (Eigen::Index i = 0; i < p.cols(); ++i) out.col(i) = apply(Vec3(p.col(i)));
+  return out;
+}
+
+AxialStretch axialStretch(const TriangleMesh& mesh, double lambda) {
+  if (!std::isfinite(lambda) || lambda < 0.5 || lambda > 1.5)
+    throw InputError("prestretch", "axial stretch factor must be in [0.5, 1.5] (1: none), got " + std::to_string(lambda));
+  AxialStretch s;
+  s.lambda = lambda;
+  if (mesh.vertices.cols() == 0) return s;
+  const Vec3 lo = mesh.vertices.rowwise().minCoeff(), hi = mesh.vertices.rowwise().maxCoeff();
+  Eigen::Index axis = 0;
+  (hi - lo).maxCoeff(&axis);
+  s.axis = Vec3::Unit(axis);
+  s.centre = 0.5 * (lo[axis] + hi[axis]);
+  return s;
+}
+
 }  // namespace sutura::tissue

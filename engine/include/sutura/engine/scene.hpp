@@ -57,6 +57,9 @@ struct TissueDef {
   std::vector<PinDef> pins;
   tissue::LocalizationDef localization;  // lr and hybrid
   tissue::CenterlineDef centerline;      // hybrid; zero stiffnesses are calibrated at build
+  // Axial prestretch: the vessel mounted stretched by this factor along its
+  // axis (1: none), the mesh being its stress-free shape (tissue/mesh.hpp).
+  double prestretch = 1.0;
 };
 
 // A scripted load in newtons.

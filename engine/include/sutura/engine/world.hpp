@@ -149,6 +149,10 @@ class World {
   CutReadout cutting() const;
   double totalMass() const;  // kg, of the tissue (cuts conserve it)
   RenderData renderData() const;
+  // LR and hybrid: the surface vertices simulated now (sorted), and those a cut
+  // keeps simulated until they settle; both empty for the surface model.
+  std::vector<int> regionVertices() const;
+  std::vector<int> reshapingVertices() const;
 
   struct Impl;
 

@@ -42,9 +42,33 @@ struct Centerline {
   double spacing = 0.0;               // m
   std::vector<std::uint8_t> pinned;   // per node (ghosts pinned)
   std::vector<SurfaceBinding> binding;  // per surface vertex
+  // Per segment [c, c + 1] (real_count - 1 of them): 1 once a complete cut has
+  // separated the wall there. A cut segment has no stretch spring, no bending
+  // spring spans it, frames beside it are one-sided, and no binding uses it
+  // with a nonzero weight on the far node (cutCenterline).
+  std::vector<std::uint8_t> segment_cut;
 
   int nodeCount() const { return static_cast<int>(rest.cols()); }
+  bool segmentCut(int c) const { return c >= 0 && c < static_cast<int>(segment_cut.size()) && segment_cut[c]; }
 };
+
+// The binding of a point at rest position p_rest to its nearest point on the
+// rest centerline (as buildCenterline binds the mesh's vertices).
+SurfaceBinding bindToCenterline(const Centerline& line, const Vec3& p_rest);
+
+// A binding to node c alone (weight 0 on segment c, or 1 on segment c - 1 for
+// the last node), with the rest offset of p_rest from it.
+SurfaceBinding bindToNode(const Centerline& line, int node, const Vec3& p_rest);
+
+// After a complete cut: `component` labels the surface vertices (0..count-1),
+// `rest` their rest positions. Each real node is owned by the component with
+// the most mass bound to it; segments between nodes of different owners are
+// cut; a vertex bound (with nonzero weight) to a node another component owns
+// is re-bound to the nearest node its own component owns, at rest (a
+// component owning none keeps its binding). Node mass lives in the model
+// (rebuilt by the caller). Returns the segments newly cut.
+std::vector<int> cutCenterline(Centerline& line, const std::vector<int>& component, int count, const Points3& rest,
+                               const std::vector<double>& mass);
 
 // Nearest centerline point of each vertex: its projection on the axis clamped
 // to the segment span; on an exact node the lower segment wins (weight 1), a

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <sutura/tissue/centerline.hpp>
+#include <sutura/tissue/incision.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/mass_spring.hpp>
 #include <sutura/tissue/mesh.hpp>
@@ -69,6 +70,12 @@ class LocalizedBody {
   Points3& externalForces();
   const Points3& centerlinePositions() const;
 
+  // Mounts the body stretched (tissue/mesh.hpp): surface points, their
+  // unsimulated shape and the centerline start at the stretched positions, pins
+  // hold there, and the springs keep their stress-free rest lengths. Call before
+  // the first step.
+  void prestretch(const AxialStretch& stretch);
+
   // One step: regions follow the loads, then the coupled solve, then rebuild.
   StepReport step(double dt);
   // The same with implicit contact: springs on surface vertices (full-mesh ids).
@@ -92,6 +99,26 @@ class LocalizedBody {
   void holdVertices(std::vector<int> vertices);
   // Ends every hold; the vertices are then released by the usual policy once settled.
   void clearHeld();
+
+  // After an incision (tissue/incision.hpp) edited the surface: `mesh`,
+  // `surface`, `x` and `v` are the edited ones (vertices only appended, never
+  // renumbered), `edit` the incision's result. Duplicates take their
+  // original's binding, region membership and hold; snapped vertices are
+  // re-bound at their new rest position; when the cut separates the wall
+  // (hybrid) the centerline is cut between the pieces and each piece re-bound
+  // to its own part (cutCenterline). The vertices within initial_radius of the
+  // cut are kept simulated until they settle (slower than release_tolerance
+  // per ms) with no load within max_radius of them; then their unsimulated
+  // shape (hybrid: rest offsets in the centerline frames; LR: anchor) is reset
+  // to where they settled, so lips that recoiled open stay open once released.
+  // Takes effect at the next step (one region rebuild).
+  // @throws InputError when the sizes do not match an append-only edit.
+  void applyIncision(const TriangleMesh& mesh, const MassSpringModel& surface, const Points3& x, const Points3& v,
+                     const IncisionResult& edit);
+  // Vertices kept simulated by an incision until they settle (see applyIncision).
+  const std::vector<int>& reshapingVertices() const;
+  // Segment rebinds after settling, since construction (tests, docs).
+  int reshapes() const;
   const std::vector<int>& heldVertices() const;
   const std::vector<int>& regionVertices() const;
   const RegionReport& regionReport() const;

@@ -54,6 +54,21 @@ void validateMesh(const TriangleMesh& mesh, const std::string& source = "mesh",
 // whose output the standard fixes, so every platform draws the same vertices
 // (the implementation-defined std distributions are avoided). Throws
 // InputError if fewer than `count` vertices are free.
+// An axial prestretch (the vessel mounted stretched, as in vivo): points move
+// along the mesh's longest bounding-box axis away from the box's centre by the
+// factor `lambda`. The mesh itself stays the stress-free rest shape; the state
+// and the pins start at the stretched points, so the wall carries the tension
+// a cut releases (docs/cutting.md).
+struct AxialStretch {
+  Vec3 axis = Vec3::UnitZ();
+  double centre = 0.0;  // m, along the axis
+  double lambda = 1.0;
+  Vec3 apply(const Vec3& p) const { return p + (lambda - 1.0) * (p.dot(axis) - centre) * axis; }
+  Points3 apply(const Points3& p) const;
+};
+// @throws InputError("prestretch", ...) unless 0.5 <= lambda <= 1.5 (finite).
+AxialStretch axialStretch(const TriangleMesh& mesh, double lambda);
+
 std::vector<int> drawFreeVertices(int count, std::uint64_t seed, const std::vector<std::uint8_t>& pinned);
 
 // Reads a triangle OBJ (through tinyobjloader); faces with more than three
