@@ -89,5 +89,89 @@ TEST(Centerline, BentIntoA20mmArcTheRebuiltSurfaceHasNoSeam) {
   EXPECT_LT(raw, 1.2 * def.radius / R);  // no more than the bending strain itself, plus the chord's sag
 }
 
+// Binding a point anywhere on the rest line: the same as buildCenterline's,
+// and to one node alone with weight 0 (1 for the last node).
+TEST(Centerline, BindToCenterlineAndToANode) {
+  const VesselDef def;
+  const TriangleMesh mesh = makeVessel(def);
+  const Centerline line = buildCenterline(mesh, clampEnds(mesh, def.length), 0);
+  for (int i = 0; i < mesh.vertexCount(); i += 7) {
+    const SurfaceBinding a = bindToCenterline(line, mesh.vertices.col(i));
+    const SurfaceBinding& b = line.binding[i];
+    EXPECT_EQ(a.segment, b.segment);
+    EXPECT_NEAR(a.weight, b.weight, 1e-12);
+    EXPECT_LT((a.rest_offset - b.rest_offset).norm(), 1e-15);
+  }
+  const Vec3 p(1e-3, 2e-3, 10.4e-3);
+  for (const int node : {0, 10, line.real_count - 1}) {
+    const SurfaceBinding b = bindToNode(line, node, p);
+    EXPECT_EQ(b.segment + static_cast<int>(b.weight), node);
+    EXPECT_TRUE(b.weight == 0.0 || b.weight == 1.0);
+    std::vector<Eigen::Quaterniond> frames;
+    centerlineFrames(line, line.rest, frames);
+    EXPECT_LT((rebuildPoint(line.rest, frames, b) - p).norm(), 1e-15);  // exact at rest
+  }
+}
+
+// A complete cut between rings 30 and 31: the segment between them is cut, the
+// vertices of each piece lean only on their own piece's nodes, frames beside
+// the cut are one-sided (a piece bent on its own does not turn the other's).
+TEST(Centerline, CompleteCutSplitsTheLineBetweenThePieces) {
+  const VesselDef def;
+  const TriangleMesh mesh = makeVessel(def);
+  Centerline line = buildCenterline(mesh, clampEnds(mesh, def.length), 0);
+  const int n = mesh.vertexCount();
+  const double z_cut = 30.5 * line.spacing;  // between rings 30 and 31
+  std::vector<int> component(n);
+  for (int v = 0; v < n; ++v) component[v] = mesh.vertices(2, v) < z_cut ? 0 : 1;
+  // Move one ring's vertices into the middle of the cut segment (a snapped lip).
+  Points3 rest = mesh.vertices;
+  for (int k = 0; k < def.around; ++k) {
+    const int v = 30 * def.around + k;
+    rest(2, v) = 30.3 * line.spacing;
+    line.binding[v] = bindToCenterline(line, rest.col(v));
+    EXPECT_EQ(line.binding[v].segment, 30);
+    EXPECT_NEAR(line.binding[v].weight, 0.3, 1e-9);
+  }
+  const std::vector<double> mass(n, 1e-6);
+  const std::vector<int> cut = cutCenterline(line, component, 2, rest, mass);
+  ASSERT_EQ(cut.size(), 1u);
+  EXPECT_EQ(cut[0], 30);
+  EXPECT_TRUE(line.segmentCut(30));
+  EXPECT_FALSE(line.segmentCut(29));
+  EXPECT_FALSE(line.segmentCut(31));
+  for (int v = 0; v < n; ++v) {
+    const SurfaceBinding& b = line.binding[v];
+    const int lo = b.segment, hi = b.segment + 1;
+    if (component[v] == 0) {
+      EXPECT_TRUE(hi <= 30 || b.weight == 0.0) << "vertex " << v;
+      EXPECT_LE(lo, 30);
+    } else {
+      EXPECT_GE(lo + (b.weight > 0 ? 1 : 0), 31) << "vertex " << v;
+    }
+  }
+  // The moved ring now hangs off node 30 alone, at its rest point.
+  std::vector<Eigen::Quaterniond> frames;
+  centerlineFrames(line, line.rest, frames);
+  for (int k = 0; k < def.around; ++k) {
+    const int v = 30 * def.around + k;
+    EXPECT_EQ(line.binding[v].segment, 30);
+    EXPECT_EQ(line.binding[v].weight, 0.0);
+    EXPECT_LT((rebuildPoint(line.rest, frames, line.binding[v]) - rest.col(v)).norm(), 1e-15);
+  }
+  // Bend the upper piece only: the lower piece's frames stay at rest.
+  Points3 p = line.rest;
+  for (int c = 31; c < line.real_count; ++c) p(1, c) += 1e-4 * (c - 31) * (c - 31);
+  centerlineFrames(line, p, frames);
+  for (int c = 0; c <= 30; ++c) EXPECT_LT(frames[c].angularDistance(Eigen::Quaterniond::Identity()), 1e-15) << c;
+  EXPECT_GT(frames[32].angularDistance(Eigen::Quaterniond::Identity()), 1e-3);
+  // Cutting again with the same pieces cuts nothing new.
+  EXPECT_TRUE(cutCenterline(line, component, 2, rest, mass).empty());
+  // Bad labels are an error, not a crash.
+  component[0] = 5;
+  EXPECT_THROW(cutCenterline(line, component, 2, rest, mass), InputError);
+  EXPECT_THROW(cutCenterline(line, std::vector<int>(3, 0), 2, rest, mass), InputError);
+}
+
 }  // namespace
 }  // namespace sutura::tissue

@@ -224,5 +224,44 @@ TEST(LocalizedBody, HybridKeepsHeldVerticesThroughSetRegion) {
   EXPECT_LT(moved, peak);
 }
 
+// Mounted stretched (tissue.prestretch): the surface, its unsimulated shape and
+// the centerline start stretched, and with no load nothing moves (the
+// centerline's uniform tension is in equilibrium between its pinned ends).
+TEST(LocalizedBody, PrestretchMountsTheBodyStretched) {
+  const Vessel& v = vessel();
+  const AxialStretch stretch = axialStretch(v.mesh, 1.03);
+  EXPECT_EQ(stretch.axis, Vec3::UnitZ());
+  EXPECT_NEAR(stretch.centre, 0.5 * v.def.length, 1e-15);
+  EXPECT_THROW(axialStretch(v.mesh, 2.0), InputError);
+  EXPECT_THROW(axialStretch(v.mesh, std::nan("")), InputError);
+  for (const LocalizedKind kind : {LocalizedKind::kLR, LocalizedKind::kHybrid}) {
+    LocalizedBody body(v.mesh, v.surface, kind, calibration().fitted, LocalizationDef{}, IntegratorDef{});
+    body.prestretch(stretch);
+    const Points3 mounted = stretch.apply(v.surface.rest_positions);
+    EXPECT_LT((body.positions() - mounted).cwiseAbs().maxCoeff(), 1e-15);
+    for (int i = 0; i < v.mesh.vertexCount(); i += 11)
+      EXPECT_LT((body.unsimulatedPosition(i) - mounted.col(i)).norm(), 1e-15) << i;
+    for (int f = 0; f < 10; ++f) ASSERT_TRUE(body.step(1e-3).stable);
+    EXPECT_LT((body.positions() - mounted).cwiseAbs().maxCoeff(), 1e-12);
+  }
+}
+
+// An incision's sizes must describe an append-only edit of this body.
+TEST(LocalizedBody, IncisionInputIsChecked) {
+  const Vessel& v = vessel();
+  LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, LocalizationDef{}, IntegratorDef{});
+  const Points3 x = v.surface.rest_positions, zero = Points3::Zero(3, x.cols());
+  IncisionResult edit;
+  EXPECT_THROW(body.applyIncision(v.mesh, v.surface, x.leftCols(10), zero, edit), InputError);
+  edit.duplicates = {{5, 3}};  // a "copy" that is an old vertex
+  EXPECT_THROW(body.applyIncision(v.mesh, v.surface, x, zero, edit), InputError);
+  edit.duplicates.clear();
+  edit.component_count = 2;  // pieces without labels
+  EXPECT_THROW(body.applyIncision(v.mesh, v.surface, x, zero, edit), InputError);
+  edit.component_count = 1;
+  EXPECT_NO_THROW(body.applyIncision(v.mesh, v.surface, x, zero, edit));  // an edit that changed nothing
+  ASSERT_TRUE(body.step(1e-3).stable);
+}
+
 }  // namespace
 }  // namespace sutura::tissue
