@@ -1,7 +1,8 @@
 // Cutting benchmark: the cut scene's frames split by what they did, and the
 // topology edit's own cost, beside an in-run unit (one explicit force pass over
 // the same vessel's surface model). Prints a markdown table and writes it to
-// docs/results/cut.md. Usage: bench_cut [scene.json ...] (default: assets/scenes/cut.json).
+// docs/results/cut.md. Usage: bench_cut [--runs N] [scene.json ...] (default: 3 runs of
+// assets/scenes/cut.json and cut_hybrid.json).
 #include <sutura/engine/scene.hpp>
 #include <sutura/engine/world.hpp>
 #include <sutura/tissue/mass_spring.hpp>
@@ -12,6 +13,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -50,30 +52,37 @@ struct Row {
   std::vector<double> v;
 };
 
-std::string describe(const Row& r, double unit) {
-  char buf[256];
-  if (r.v.empty()) {
-    std::snprintf(buf, sizeof buf, "| %s | 0 | - | - | - | - |\n", r.name.c_str());
-  } else {
-    const double med = percentile(r.v, 0.5), p99 = percentile(r.v, 0.99), mx = *std::max_element(r.v.begin(), r.v.end());
-    std::snprintf(buf, sizeof buf, "| %s | %zu | %.1f | %.1f | %.1f | %.2f |\n", r.name.c_str(), r.v.size(), med, p99, mx,
-                  med / unit);
-  }
-  return buf;
+struct Stats {
+  std::size_t count = 0;
+  double median = 0.0, p99 = 0.0, max = 0.0;
+};
+
+Stats stats(const Row& r) {
+  if (r.v.empty()) return {};
+  return {r.v.size(), percentile(r.v, 0.5), percentile(r.v, 0.99), *std::max_element(r.v.begin(), r.v.end())};
 }
 
-std::string runScene(const std::string& path) {
-  const SceneDef scene = loadSceneFile(path);
+// One run of the scene: every frame classified by what it did.
+struct SceneRun {
+  std::vector<Row> rows;
+  double unit = 0.0;
+  int vertices = 0, edits = 0, components = 1;
+};
+
+SceneRun runScene(const SceneDef& scene) {
   World world(scene);
-  const double unit = unitMicroseconds(scene);
+  SceneRun out;
+  out.unit = unitMicroseconds(scene);
   Row idle{"frame, blade not touching (before contact, after exit)", {}};
   Row pressing{"frame, surface tension phase", {}};
   Row cutting{"frame, friction phase, no edit", {}};
   Row edit_frames{"frame containing an edit (solver update included)", {}};
+  Row after_edit{"frame after an edit (LR/hybrid: region rebuild and first factorisation)", {}};
   Row edit{"the edit itself (snap, split, springs)", {}};
   Row remap{"collision remap after an edit", {}};
-  Row rebuild{"integrator pattern rebuild after an edit", {}};
+  Row rebuild{"solver update after an edit (surface: new integrator; LR/hybrid: applyIncision)", {}};
   const auto steps = static_cast<long>(std::lround(scene.duration / scene.time_step));
+  bool edited_last = false;
   for (long k = 0; k < steps && world.step(); ++k) {
     const double us = world.lastProfile().total_us;
     const CutReadout c = world.cutting();
@@ -82,6 +91,8 @@ std::string runScene(const std::string& path) {
       edit.v.push_back(c.edit_us);
       remap.v.push_back(c.collision_remap_us);
       rebuild.v.push_back(c.solver_rebuild_us);
+    } else if (edited_last) {
+      after_edit.v.push_back(us);
     } else if (c.phase == tissue::CutPhase::kFriction) {
       cutting.v.push_back(us);
     } else if (c.phase == tissue::CutPhase::kSurfaceTension) {
@@ -89,16 +100,53 @@ std::string runScene(const std::string& path) {
     } else {
       idle.v.push_back(us);
     }
+    edited_last = c.edited_this_step;
     world.takeEvents();
   }
+  out.rows = {idle, pressing, cutting, edit_frames, after_edit, edit, remap, rebuild};
+  out.vertices = world.vertexCount();
+  out.edits = world.cutting().edits;
+  out.components = world.cutting().components;
+  return out;
+}
+
+double medianOf(std::vector<double> v) { return percentile(std::move(v), 0.5); }
+
+// The scene's table: each figure the median over the runs of that run's figure.
+std::string table(const std::string& path, const SceneDef& scene, const std::vector<SceneRun>& runs) {
   std::ostringstream out;
-  out << "### " << scene.name << " (" << path.substr(path.find_last_of('/') + 1) << "): " << world.vertexCount()
-      << " vertices at the end, " << world.cutting().edits << " edits, " << world.cutting().components << " piece(s)\n\n";
+  const SceneRun& last = runs.back();
+  out << "### " << scene.name << " (" << path.substr(path.find_last_of('/') + 1) << ", model "
+      << toString(scene.tissue.model) << "): " << last.vertices << " vertices at the end, " << last.edits << " edits, "
+      << last.components << " piece(s); " << runs.size() << " runs\n\n";
+  std::vector<double> units;
+  for (const SceneRun& r : runs) units.push_back(r.unit);
+  const double unit = medianOf(units);
   char head[256];
-  std::snprintf(head, sizeof head, "unit (in-run) = one explicit force pass over the uncut surface model: %.1f µs\n\n", unit);
+  std::snprintf(head, sizeof head, "unit (in-run) = one explicit force pass over the uncut surface model: %.1f µs (median of the runs)\n\n", unit);
   out << head;
   out << "| what | count | median µs | p99 µs | max µs | median/unit |\n|---|---|---|---|---|---|\n";
-  for (const Row* r : {&idle, &pressing, &cutting, &edit_frames, &edit, &remap, &rebuild}) out << describe(*r, unit);
+  for (std::size_t i = 0; i < last.rows.size(); ++i) {
+    std::vector<double> med, p99, mx, ratio;
+    std::size_t count = 0;
+    for (const SceneRun& r : runs) {
+      const Stats s = stats(r.rows[i]);
+      count = s.count;
+      if (s.count == 0) continue;
+      med.push_back(s.median);
+      p99.push_back(s.p99);
+      mx.push_back(s.max);
+      ratio.push_back(s.median / r.unit);
+    }
+    char buf[320];
+    if (med.empty()) {
+      std::snprintf(buf, sizeof buf, "| %s | 0 | - | - | - | - |\n", last.rows[i].name.c_str());
+    } else {
+      std::snprintf(buf, sizeof buf, "| %s | %zu | %.1f | %.1f | %.1f | %.2f |\n", last.rows[i].name.c_str(), count,
+                    medianOf(med), medianOf(p99), medianOf(mx), medianOf(ratio));
+    }
+    out << buf;
+  }
   out << "\n";
   return out.str();
 }
@@ -106,16 +154,35 @@ std::string runScene(const std::string& path) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // bench_cut [--runs N] [scene.json ...]
+  int runs = 3;
   std::vector<std::string> scenes;
-  for (int i = 1; i < argc; ++i) scenes.push_back(argv[i]);
-  if (scenes.empty()) scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut.json");
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--runs" && i + 1 < argc) {
+      runs = std::max(1, std::atoi(argv[++i]));
+    } else {
+      scenes.push_back(a);
+    }
+  }
+  if (scenes.empty()) {
+    scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut.json");
+    scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut_hybrid.json");
+  }
+  std::vector<SceneDef> defs;
+  for (const std::string& s : scenes) defs.push_back(loadSceneFile(s));
+  // Runs interleaved over the scenes, so a slow spell of the machine hits all of them.
+  std::vector<std::vector<SceneRun>> results(scenes.size());
+  for (int r = 0; r < runs; ++r)
+    for (std::size_t i = 0; i < scenes.size(); ++i) results[i].push_back(runScene(defs[i]));
   std::string report =
-      "# Cutting, measured\n\nGenerated by `build/bench/bench_cut` (one run; quote medians of 3 runs); do not edit by "
-      "hand. Frames are 1 ms; every frame of the scene is classified by what it did.\n\n";
-  for (const std::string& s : scenes) {
-    const std::string table = runScene(s);
-    std::fputs(table.c_str(), stdout);
-    report += table;
+      "# Cutting, measured\n\nGenerated by `build/bench/bench_cut` (each figure the median over the runs of that "
+      "run's figure, runs interleaved over the scenes); do not edit by hand. Frames are 1 ms; every frame of the scene "
+      "is classified by what it did.\n\n";
+  for (std::size_t i = 0; i < scenes.size(); ++i) {
+    const std::string t = table(scenes[i], defs[i], results[i]);
+    std::fputs(t.c_str(), stdout);
+    report += t;
   }
   std::ofstream(std::string(SUTURA_SOURCE_DIR) + "/docs/results/cut.md") << report;
   return 0;
