@@ -1,0 +1,463 @@
+// Speed against accuracy of the localization region (the Hybrid issue's
+// "at the region size that meets the accuracy goals"): the hybrid, and the LR
+// model beside it, under a point load (LF) at 20 and 50 mN on the default
+// 1142/2280 vessel with the default material, for a sweep of region policies:
+//
+//   grow:  the default policy (start at 4 mm, grow by 2 mm while the boundary
+//          moves more than 5% of the peak) capped at max_radius = 6 ... 16 mm
+//          (16 mm is the default);
+//   fixed: initial_radius = max_radius = r, so the region never grows
+//          (growth_step keeps its default: radius + growth_step > max_radius).
+//
+// Each setting is timed as Table 1 times a model (bench_table1.cpp): wall µs
+// per 1 ms frame through the World API, the first of fast_implicit and
+// implicit_euler whose run settles within 1% of the model's own static
+// solution, and each median also as a ratio to the same in-run unit (a frozen
+// copy of the first force pass). Localization error as Table 1 defines it: the
+// static deflection at the load with the setting's regions against the same
+// model with every vertex simulated (and the same at t = 50 ms). Timing columns
+// are medians over `runs` runs in one process (the machine drifts up to 1.8x
+// between runs); the other columns are deterministic and come from the first.
+//
+//   bench_region_sweep [runs=3] [frames=200] [out=docs/results/region_sweep.md]
+#include <sutura/engine/world.hpp>
+#include <sutura/tissue/localized_body.hpp>
+#include <sutura/tissue/surface_model.hpp>
+#include <sutura/tissue/vessel.hpp>
+
+#include "softbody_baseline.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstddef>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <time.h>
+
+using namespace sutura;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+constexpr int kLoadVertex = 570;  // mid-span, ring 28: Table 1's LF vertex
+constexpr double kForces[] = {0.020, 0.050};
+// Table 1 is generated with `bench_table1 60`: its integrator must settle within
+// 1% inside 60 frames. Here it must have settled by frame 60 and stay settled to
+// the end of the longer run (a run that is back inside 1% at frame 60 but leaves
+// the band later has not settled), so the default policy's rows use Table 1's
+// integrators; the same window gives a median comparable with Table 1's.
+constexpr int kSelectionFrames = 60;
+
+struct Frames {
+  double median = 0, p99 = 0, max = 0;
+};
+// The same order statistics as bench_table1.cpp.
+Frames summarise(std::vector<double> us) {
+  Frames f;
+  if (us.empty()) return f;
+  std::sort(us.begin(), us.end());
+  f.median = us[us.size() / 2];
+  f.p99 = us[std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(0.99 * us.size())) - 1)];
+  f.max = us.back();
+  return f;
+}
+
+double medianOf(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// The unit, kept identical to bench_table1.cpp's referenceForcePass (one
+// explicit spring + hinge force pass over the surface model as computeForces
+// was first written, glibc atan2 included), so the ratios compare across the
+// two tables.
+void referenceForcePass(const tissue::MassSpringModel& model, const Points3& x, const Points3& v, Points3& f) {
+  f.setZero(3, model.nodeCount());
+  const tissue::SpringSet& s = model.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    const int a = s.i[e], b = s.j[e];
+    const Vec3 d = x.col(a) - x.col(b);
+    const double len = d.norm();
+    if (len <= 0.0) continue;
+    const Vec3 u = d / len;
+    const double magnitude = s.stiffness[e] * (len - s.rest_length[e]) + s.damping[e] * u.dot(v.col(a) - v.col(b));
+    f.col(a) -= magnitude * u;
+    f.col(b) += magnitude * u;
+  }
+  const tissue::BendingSet& bs = model.bending;
+  std::array<Vec3, 4> g;
+  for (int e = 0; e < bs.size(); ++e) {
+    const auto& nd = bs.nodes[e];
+    const Vec3 e0 = x.col(nd[0]), e1 = x.col(nd[1]), o0 = x.col(nd[2]), o1 = x.col(nd[3]);
+    const Vec3 edge = e1 - e0;
+    const double len = edge.norm();
+    const Vec3 n0 = edge.cross(o0 - e0), n1 = (e0 - e1).cross(o1 - e1);
+    const Vec3 a0 = n0 / n0.squaredNorm(), a1 = n1 / n1.squaredNorm();
+    const Vec3 ehat = edge / len;
+    g[2] = -len * a0;
+    g[3] = -len * a1;
+    g[0] = -((o0 - e1).dot(ehat) * a0 + (o1 - e1).dot(ehat) * a1);
+    g[1] = (o0 - e0).dot(ehat) * a0 + (o1 - e0).dot(ehat) * a1;
+    const double theta = std::atan2(n0.cross(n1).dot(ehat), n0.dot(n1));
+    double rate = 0.0;
+    for (int k = 0; k < 4; ++k) rate += g[k].dot(v.col(nd[k]));
+    const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
+    for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
+  }
+}
+
+double measureUnit(const tissue::MassSpringModel& surface) {
+  Points3 f, x = surface.rest_positions, v = Points3::Zero(3, surface.nodeCount());
+  std::vector<double> us;
+  for (int k = 0; k < 300; ++k) {
+    const auto t0 = Clock::now();
+    referenceForcePass(surface, x, v, f);
+    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+  }
+  return summarise(us).median;
+}
+
+struct Setting {
+  std::string label;
+  tissue::LocalizationDef def;
+};
+
+std::vector<Setting> settings() {
+  std::vector<Setting> out;
+  char label[64];
+  for (double r_mm : {2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 16.0}) {
+    Setting s;
+    s.def.initial_radius = s.def.max_radius = r_mm * 1e-3;
+    std::snprintf(label, sizeof label, "fixed %g mm", r_mm);
+    s.label = label;
+    out.push_back(s);
+  }
+  for (double r_mm : {6.0, 8.0, 10.0, 12.0, 16.0}) {
+    Setting s;
+    s.def.max_radius = r_mm * 1e-3;
+    std::snprintf(label, sizeof label, "grow 4 to %g mm%s", r_mm, r_mm == 16.0 ? " (default)" : "");
+    s.label = label;
+    out.push_back(s);
+  }
+  return out;
+}
+
+SceneDef sceneFor(ModelKind model, double force, tissue::IntegratorKind kind, const tissue::CenterlineDef& centerline,
+                  const tissue::LocalizationDef& localization) {
+  SceneDef s;
+  s.name = "region_sweep";
+  s.tissue.model = model;
+  s.tissue.integrator.kind = kind;
+  s.tissue.integrator.chord_iterations = 1;
+  s.tissue.pins.push_back(PinDef{});
+  s.tissue.centerline = centerline;
+  s.tissue.localization = localization;
+  LoadDef load;
+  load.target = LoadDef::Target::kVertexNormal;
+  load.vertex = kLoadVertex;
+  load.force = force;
+  s.loads.push_back(load);
+  s.time_step = 1e-3;
+  return s;
+}
+
+// Static equilibrium of a localized body under the loads, with its own region
+// policy (or every vertex simulated).
+struct Static {
+  double deflection = 0.0;  // m, along the load
+  Points3 x;
+  std::vector<int> region;
+};
+Static staticSolution(ModelKind model, const tissue::TriangleMesh& mesh, const tissue::MassSpringModel& surface,
+                      const tissue::CenterlineDef& centerline, const bench::NodeLoads& loads,
+                      const tissue::LocalizationDef& ldef) {
+  tissue::LocalizedBody body(mesh, surface,
+                             model == ModelKind::kHybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR,
+                             centerline, ldef, tissue::IntegratorDef{});
+  for (std::size_t k = 0; k < loads.vertices.size(); ++k) body.externalForces().col(loads.vertices[k]) = loads.forces[k];
+  body.solveStatic(1e-11);
+  return Static{bench::loadedDeflection(body.positions(), surface.rest_positions, loads), body.positions(),
+                body.regionVertices()};
+}
+
+// Free vertices outside the static region: their summed displacement against
+// the same vertices' in the fully simulated model (the issue's "vertices outside
+// every region moving at least 90% of what they move in the fully simulated
+// hybrid"). Negative when no free vertex is outside.
+double outsideMotion(const Static& own, const Static& all, const tissue::MassSpringModel& surface) {
+  std::vector<std::uint8_t> in(surface.nodeCount(), 0);
+  for (int v : own.region) in[v] = 1;
+  double moved = 0.0, reference = 0.0;
+  int outside = 0;
+  for (int v = 0; v < surface.nodeCount(); ++v) {
+    if (in[v] || surface.pinned[v]) continue;
+    ++outside;
+    moved += (own.x.col(v) - surface.rest_positions.col(v)).norm();
+    reference += (all.x.col(v) - surface.rest_positions.col(v)).norm();
+  }
+  return outside > 0 && reference > 0 ? moved / reference : -1.0;
+}
+
+struct Run {
+  bool halted = false;
+  tissue::IntegratorKind integrator = tissue::IntegratorKind::kFastImplicit;
+  Frames frames;
+  double median_window = 0.0;  // µs, median of the first kSelectionFrames frames (Table 1's run)
+  Frames cpu;  // thread CPU µs per frame: what is left once preemption is taken out of the wall time
+  double quiet_max = 0.0;  // µs, largest frame that neither rebuilds nor follows a rebuild
+  double region_mean = 0.0;
+  int region_max = 0;
+  int rebuild_frames = 0;
+  double rebuild_max_us = 0.0;  // the rebuild's own wall time, from its event
+  std::vector<double> deflection;  // m, per frame
+};
+
+// "N vertices in C region(s), rebuilt in X us": the rebuild's own time.
+double rebuildMicroseconds(const std::string& detail) {
+  const std::string key = "rebuilt in ";
+  const std::size_t at = detail.find(key);
+  return at == std::string::npos ? 0.0 : std::strtod(detail.c_str() + at + key.size(), nullptr);
+}
+
+double threadCpuMicroseconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e6 * static_cast<double>(t.tv_sec) + 1e-3 * static_cast<double>(t.tv_nsec);
+}
+
+Run runWorld(const SceneDef& scene, const bench::NodeLoads& loads, int frames) {
+  World world(scene);
+  world.takeEvents();
+  Run r;
+  r.integrator = scene.tissue.integrator.kind;
+  std::vector<double> us, quiet, cpu;
+  const Points3 rest_x = *world.renderData().positions;
+  int region = 0;
+  double region_sum = 0.0;
+  bool previous_rebuilt = false;
+  for (int f = 0; f < frames; ++f) {
+    const double cpu0 = threadCpuMicroseconds();
+    if (!world.step()) {
+      r.halted = true;
+      break;
+    }
+    cpu.push_back(threadCpuMicroseconds() - cpu0);
+    us.push_back(world.lastProfile().total_us);
+    bool rebuilt = false;
+    for (const Event& e : world.takeEvents()) {
+      if (e.kind != EventKind::kRegionRebuilt) continue;
+      rebuilt = true;
+      region = e.where;
+      r.rebuild_max_us = std::max(r.rebuild_max_us, rebuildMicroseconds(e.detail));
+    }
+    if (rebuilt) ++r.rebuild_frames;
+    // The frame after a rebuild carries the new system's first factorisation.
+    if (!rebuilt && !previous_rebuilt) quiet.push_back(us.back());
+    previous_rebuilt = rebuilt;
+    region_sum += region;
+    r.region_max = std::max(r.region_max, region);
+    r.deflection.push_back(bench::loadedDeflection(*world.renderData().positions, rest_x, loads));
+  }
+  r.frames = summarise(us);
+  r.median_window = summarise(std::vector<double>(us.begin(), us.begin() + std::min<std::ptrdiff_t>(kSelectionFrames, us.size()))).median;
+  r.cpu = summarise(cpu);
+  r.quiet_max = quiet.empty() ? 0.0 : *std::max_element(quiet.begin(), quiet.end());
+  r.region_mean = us.empty() ? 0.0 : region_sum / static_cast<double>(us.size());
+  return r;
+}
+
+// First frame from which the deflection stays within 1% of the target (bench_table1.cpp).
+int framesToSettle(const std::vector<double>& d, double target) {
+  int settled = -1;
+  for (int k = static_cast<int>(d.size()) - 1; k >= 0; --k) {
+    if (std::abs(d[k] - target) > 0.01 * std::abs(target)) break;
+    settled = k + 1;
+  }
+  return settled;
+}
+
+const char* name(ModelKind m) { return m == ModelKind::kLocalized ? "LR" : "hybrid"; }
+
+struct Case {
+  ModelKind model = ModelKind::kHybrid;
+  double force = 0.0;
+  int setting = 0;
+  // Deterministic, from the static solves and the first run.
+  double own_static = 0.0, all_static = 0.0, all_50ms = 0.0, outside = -1.0;
+  int static_region = 0;
+  int settle = -1;
+  double error_50ms = 0.0;
+  bool have_50ms = false;
+  Run first;
+  // Per run.
+  std::vector<double> median, median_window, p99, max, quiet_max, ratio, cpu_median, cpu_p99, cpu_max;
+};
+
+std::string fixed(double v, int digits) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", digits, v);
+  return b;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int runs = argc > 1 ? std::max(1, std::atoi(argv[1])) : 3;
+  const int frames = argc > 2 ? std::max(60, std::atoi(argv[2])) : 200;
+  const std::string out_path = argc > 3 ? argv[3] : std::string(SUTURA_SOURCE_DIR) + "/docs/results/region_sweep.md";
+  const auto t_start = Clock::now();
+
+  const tissue::TriangleMesh mesh = tissue::makeVessel();
+  const std::vector<std::uint8_t> pinned = bench::clampedEnds(mesh);
+  const tissue::MaterialDef material;
+  const tissue::MassSpringModel surface = tissue::buildSurfaceModel(mesh, material, pinned, Vec3::Zero());
+  // One calibration with the default policy, as Table 1: every setting is the
+  // same hybrid model, only its regions differ.
+  const tissue::CenterlineCalibration cal = tissue::calibrateCenterline(mesh, surface, tissue::LocalizationDef{});
+  const std::vector<Setting> sweep = settings();
+
+  // Static solutions, the fully simulated references and their t = 50 ms runs.
+  std::vector<Case> cases;
+  for (ModelKind model : {ModelKind::kHybrid, ModelKind::kLocalized}) {
+    for (double F : kForces) {
+      const bench::NodeLoads loads = bench::pointLoad(mesh, kLoadVertex, F);
+      tissue::LocalizationDef every;
+      every.simulate_all = true;
+      const Static all = staticSolution(model, mesh, surface, cal.fitted, loads, every);
+      const Run all_run = runWorld(sceneFor(model, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, every), loads, 50);
+      for (int s = 0; s < static_cast<int>(sweep.size()); ++s) {
+        Case c;
+        c.model = model;
+        c.force = F;
+        c.setting = s;
+        const Static own = staticSolution(model, mesh, surface, cal.fitted, loads, sweep[s].def);
+        c.own_static = own.deflection;
+        c.all_static = all.deflection;
+        c.static_region = static_cast<int>(own.region.size());
+        c.outside = outsideMotion(own, all, surface);
+        c.have_50ms = !all_run.halted && all_run.deflection.size() >= 50;
+        c.all_50ms = c.have_50ms ? all_run.deflection[49] : 0.0;
+        cases.push_back(std::move(c));
+      }
+    }
+  }
+  std::fprintf(stderr, "static solves done in %.1f s\n", std::chrono::duration<double>(Clock::now() - t_start).count());
+
+  std::vector<double> units;
+  for (int run = 0; run < runs; ++run) {
+    const double unit_us = measureUnit(surface);
+    units.push_back(unit_us);
+    for (Case& c : cases) {
+      const bench::NodeLoads loads = bench::pointLoad(mesh, kLoadVertex, c.force);
+      const tissue::LocalizationDef& ldef = sweep[c.setting].def;
+      Run r;
+      if (run == 0) {
+        // Table 1's rule: the first integrator whose run settles within 1% of the model's own static solution.
+        for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
+          r = runWorld(sceneFor(c.model, c.force, kind, cal.fitted, ldef), loads, frames);
+          c.settle = r.halted ? -1 : framesToSettle(r.deflection, c.own_static);
+          if (c.settle > 0 && c.settle <= kSelectionFrames) break;
+        }
+        c.first = r;
+        if (c.have_50ms && r.deflection.size() >= 50) c.error_50ms = r.deflection[49] / c.all_50ms - 1.0;
+      } else {
+        r = runWorld(sceneFor(c.model, c.force, c.first.integrator, cal.fitted, ldef), loads, frames);
+        if (r.rebuild_frames != c.first.rebuild_frames || r.halted != c.first.halted) {
+          std::fprintf(stderr, "warning: %s %s run %d: %d rebuild frames against %d in the first run\n", name(c.model),
+                       sweep[c.setting].label.c_str(), run, r.rebuild_frames, c.first.rebuild_frames);
+        }
+      }
+      c.median.push_back(r.frames.median);
+      c.median_window.push_back(r.median_window);
+      c.p99.push_back(r.frames.p99);
+      c.max.push_back(r.frames.max);
+      c.quiet_max.push_back(r.quiet_max);
+      c.ratio.push_back(r.frames.median / unit_us);
+      c.cpu_median.push_back(r.cpu.median);
+      c.cpu_p99.push_back(r.cpu.p99);
+      c.cpu_max.push_back(r.cpu.max);
+    }
+    std::fprintf(stderr, "run %d of %d done at %.1f s (unit %.1f µs)\n", run + 1, runs,
+                 std::chrono::duration<double>(Clock::now() - t_start).count(), unit_us);
+  }
+
+  std::ostringstream table;
+  table << "| model | F (mN) | region policy | integrator | median µs | median µs, frames 1-60 | p99 µs | max µs | max µs, quiet frames | CPU µs median / p99 / max | median/unit | LF target (≤ 50 / ≤ 100 µs): wall, CPU | region vertices, mean / max (static) | rebuild frames | largest rebuild µs | settle frames (1%) | own static (mm) | all simulated (mm) | localization error, static | localization error, 50 ms | outside-region motion / fully simulated |\n";
+  table << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const Case& c : cases) {
+    const Run& r = c.first;
+    const double median = medianOf(c.median), p99 = medianOf(c.p99);
+    const bool meets = !r.halted && median <= 50.0 && p99 <= 100.0;
+    const bool meets_cpu = !r.halted && medianOf(c.cpu_median) <= 50.0 && medianOf(c.cpu_p99) <= 100.0;
+    table << "| " << name(c.model) << " | " << fixed(c.force * 1e3, 0) << " | " << sweep[c.setting].label << " | "
+          << tissue::toString(r.integrator) << " | " << fixed(median, 0) << " | " << fixed(medianOf(c.median_window), 0)
+          << " | " << fixed(p99, 0) << " | "
+          << fixed(medianOf(c.max), 0) << " | " << fixed(medianOf(c.quiet_max), 0) << " | "
+          << fixed(medianOf(c.cpu_median), 0) << " / " << fixed(medianOf(c.cpu_p99), 0) << " / "
+          << fixed(medianOf(c.cpu_max), 0) << " | "
+          << fixed(medianOf(c.ratio), 2) << " | "
+          << (c.model != ModelKind::kHybrid ? std::string("-")
+                                            : std::string(meets ? "yes" : "no") + ", " + (meets_cpu ? "yes" : "no"))
+          << " | " << fixed(r.region_mean, 0) << " / "
+          << r.region_max << " (" << c.static_region << ") | " << r.rebuild_frames << " | " << fixed(r.rebuild_max_us, 0)
+          << " | "
+          << (c.settle > 0 ? std::to_string(c.settle) : (r.halted ? "halted" : "no")) << " | "
+          << fixed(c.own_static * 1e3, 4) << " | " << fixed(c.all_static * 1e3, 4) << " | "
+          << (c.own_static / c.all_static - 1.0 >= 0 ? "+" : "") << fixed(100 * (c.own_static / c.all_static - 1.0), 1)
+          << "% | "
+          << (c.have_50ms ? (c.error_50ms >= 0 ? "+" : "") + fixed(100 * c.error_50ms, 1) + "%" : std::string("-"))
+          << " | " << (c.outside < 0 ? std::string("- (none outside)") : fixed(100 * c.outside, 1) + "%") << " |\n";
+  }
+
+  const double total_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+  std::ostringstream doc;
+  doc << "# Region size: speed against accuracy, measured\n\n"
+      << "Generated by `bench_region_sweep " << runs << " " << frames << "` (bench/bench_region_sweep.cpp) in "
+      << fixed(total_s, 0) << " s; do not edit by hand. Default vessel (1142 vertices, 2280 triangles), default "
+         "material, both ends clamped, 1 ms frames, "
+      << frames << " frames per run, a step load from t = 0 on vertex " << kLoadVertex
+      << " along its inward normal (Table 1's LF).\n\n"
+      << "- region policy: **fixed r**: initial_radius = max_radius = r, the region never grows; **grow 4 to r**: the "
+         "default policy (initial_radius 4 mm, growth_step 2 mm every 5 frames while the boundary layer moves more "
+         "than 5% of the peak) capped at max_radius = r; 16 mm is the default. Radii are geodesic (edge paths).\n"
+      << "- timing columns (median, p99, max, ratios): medians over " << runs
+      << " runs in one process, each setting run once per run, in turn. Unit (in-run baseline, Table 1's frozen "
+         "force pass) per run: ";
+  for (std::size_t k = 0; k < units.size(); ++k) doc << (k ? ", " : "") << fixed(units[k], 1);
+  doc << " µs. The other columns are deterministic (from the first run; later runs are checked for the same "
+         "rebuild count).\n"
+      << "- integrator: Table 1's rule, the first of fast_implicit, implicit_euler whose run settles within 1% of "
+         "the model's own static solution with that policy by frame "
+      << kSelectionFrames << " (Table 1's run length) and stays within it to the end of the run; if neither does, "
+         "implicit_euler, as in Table 1. Median µs, frames 1-" << kSelectionFrames << ": the median over Table 1's "
+         "run length, the figure to set beside Table 1's (the longer run's median includes more settled frames).\n"
+      << "- max µs, quiet frames: the largest frame that neither rebuilds a region nor follows a rebuild (the frame "
+         "after a rebuild carries the new system's first factorisation). CPU µs: the stepping thread's CPU time per "
+         "frame (CLOCK_THREAD_CPUTIME_ID), median, p99 and max: a wall-time spike without a CPU-time one is the thread "
+         "waiting for a core, not work.\n"
+      << "- LF target: the Hybrid issue's hybrid LF ≤ 50 µs median and ≤ 100 µs p99 (medians over the runs), on "
+         "wall time (the target) and on the thread's CPU time (the work alone).\n"
+      << "- region vertices: simulated surface vertices per frame, mean and max over the run; in brackets the "
+         "region of the static solve. Rebuild frames: frames with a region_rebuilt event; largest rebuild µs: the "
+         "rebuild's own wall time from that event (before any factorisation).\n"
+      << "- localization error: the model with the policy's regions against the same model with every vertex "
+         "simulated, static (converged, 1e-11) and at t = 50 ms (implicit Euler reference), as in Table 1; for LR "
+         "the fully simulated model is the surface model.\n"
+      << "- outside-region motion: summed displacement of the free vertices outside the static region, against "
+         "the same vertices in the fully simulated model (the issue asks ≥ 90% of the fully simulated hybrid's).\n"
+      << "- hybrid centerline calibrated once with the default policy (as Table 1): " << cal.fitted.node_count
+      << " nodes, stretch " << cal.fitted.stretch_stiffness << " N/m, bending " << cal.fitted.bending_stiffness
+      << " N/m, radial " << cal.fitted.radial_stiffness << " N/m.\n\n"
+      << table.str();
+  std::ofstream(out_path) << doc.str();
+  std::printf("%s", doc.str().c_str());
+  return 0;
+}
