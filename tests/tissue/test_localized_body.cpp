@@ -263,5 +263,25 @@ TEST(LocalizedBody, IncisionInputIsChecked) {
   ASSERT_TRUE(body.step(1e-3).stable);
 }
 
+// growth_step = 0 holds the region at initial_radius: one rebuild when the load
+// arrives, none after, however much the boundary still moves.
+TEST(LocalizedBody, ZeroGrowthStepKeepsTheRegionFixed) {
+  const Vessel& v = vessel();
+  LocalizationDef fixed;
+  fixed.initial_radius = 5e-3;
+  fixed.growth_step = 0.0;
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, IntegratorDef{});
+  const int loaded = 28 * v.def.around + 5;
+  hybrid.externalForces().col(loaded) = Vec3(0, -0.02, 0);
+  ASSERT_TRUE(hybrid.step(1e-3).stable);
+  const int rebuilds = hybrid.regionReport().rebuilds;
+  const int vertices = hybrid.regionReport().vertices;
+  for (int f = 0; f < 100; ++f) ASSERT_TRUE(hybrid.step(1e-3).stable);
+  EXPECT_EQ(hybrid.regionReport().rebuilds, rebuilds);
+  EXPECT_EQ(hybrid.regionReport().vertices, vertices);
+  EXPECT_GT(vertices, 20);
+  EXPECT_LT(vertices, 120);
+}
+
 }  // namespace
 }  // namespace sutura::tissue

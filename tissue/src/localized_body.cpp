@@ -515,7 +515,7 @@ struct LocalizedBody::Impl {
       if (on_boundary) boundary = std::max(boundary, offset[v]);
     }
     const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > ldef.release_tolerance &&
-                      radius + ldef.growth_step <= ldef.max_radius + 1e-12;
+                      ldef.growth_step > 0 && radius + ldef.growth_step <= ldef.max_radius + 1e-12;
     const std::vector<double> d = now.empty() ? std::vector<double>(X.cols(), std::numeric_limits<double>::infinity())
                                               : adjacency.distances(now, radius);
     std::vector<int> keep;

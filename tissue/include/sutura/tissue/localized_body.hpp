@@ -34,7 +34,7 @@ enum class LocalizedKind { kLR, kHybrid };
 // release_tolerance per ms) are released.
 struct LocalizationDef {
   double initial_radius = 4.0e-3;   // m
-  double growth_step = 2.0e-3;      // m
+  double growth_step = 2.0e-3;      // m; 0: the region keeps initial_radius (no growth)
   double max_radius = 16.0e-3;      // m
   double boundary_fraction = 0.05;
   double release_tolerance = 1.0e-6;  // m
