@@ -20,15 +20,14 @@
 // between runs); the other columns are deterministic and come from the first.
 //
 //   bench_region_sweep [runs=3] [frames=200] [out=docs/results/region_sweep.md]
+#include "bench_common.hpp"
+
 #include <sutura/engine/world.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/surface_model.hpp>
 #include <sutura/tissue/vessel.hpp>
 
-#include "softbody_baseline.hpp"
-
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -46,7 +45,7 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr int kLoadVertex = 570;  // mid-span, ring 28: Table 1's LF vertex
+using bench::kLoadVertex;  // Table 1's LF vertex
 constexpr double kForces[] = {0.020, 0.050};
 // Table 1 is generated with `bench_table1 60`: its integrator must settle within
 // 1% inside 60 frames. Here it must have settled by frame 60 and stay settled to
@@ -55,74 +54,10 @@ constexpr double kForces[] = {0.020, 0.050};
 // integrators; the same window gives a median comparable with Table 1's.
 constexpr int kSelectionFrames = 60;
 
-struct Frames {
-  double median = 0, p99 = 0, max = 0;
-};
-// The same order statistics as bench_table1.cpp.
-Frames summarise(std::vector<double> us) {
-  Frames f;
-  if (us.empty()) return f;
-  std::sort(us.begin(), us.end());
-  f.median = us[us.size() / 2];
-  f.p99 = us[std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(0.99 * us.size())) - 1)];
-  f.max = us.back();
-  return f;
-}
-
 double medianOf(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
-}
-
-// The unit, kept identical to bench_table1.cpp's referenceForcePass (one
-// explicit spring + hinge force pass over the surface model as computeForces
-// was first written, glibc atan2 included), so the ratios compare across the
-// two tables.
-void referenceForcePass(const tissue::MassSpringModel& model, const Points3& x, const Points3& v, Points3& f) {
-  f.setZero(3, model.nodeCount());
-  const tissue::SpringSet& s = model.springs;
-  for (int e = 0; e < s.size(); ++e) {
-    const int a = s.i[e], b = s.j[e];
-    const Vec3 d = x.col(a) - x.col(b);
-    const double len = d.norm();
-    if (len <= 0.0) continue;
-    const Vec3 u = d / len;
-    const double magnitude = s.stiffness[e] * (len - s.rest_length[e]) + s.damping[e] * u.dot(v.col(a) - v.col(b));
-    f.col(a) -= magnitude * u;
-    f.col(b) += magnitude * u;
-  }
-  const tissue::BendingSet& bs = model.bending;
-  std::array<Vec3, 4> g;
-  for (int e = 0; e < bs.size(); ++e) {
-    const auto& nd = bs.nodes[e];
-    const Vec3 e0 = x.col(nd[0]), e1 = x.col(nd[1]), o0 = x.col(nd[2]), o1 = x.col(nd[3]);
-    const Vec3 edge = e1 - e0;
-    const double len = edge.norm();
-    const Vec3 n0 = edge.cross(o0 - e0), n1 = (e0 - e1).cross(o1 - e1);
-    const Vec3 a0 = n0 / n0.squaredNorm(), a1 = n1 / n1.squaredNorm();
-    const Vec3 ehat = edge / len;
-    g[2] = -len * a0;
-    g[3] = -len * a1;
-    g[0] = -((o0 - e1).dot(ehat) * a0 + (o1 - e1).dot(ehat) * a1);
-    g[1] = (o0 - e0).dot(ehat) * a0 + (o1 - e0).dot(ehat) * a1;
-    const double theta = std::atan2(n0.cross(n1).dot(ehat), n0.dot(n1));
-    double rate = 0.0;
-    for (int k = 0; k < 4; ++k) rate += g[k].dot(v.col(nd[k]));
-    const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
-    for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
-  }
-}
-
-double measureUnit(const tissue::MassSpringModel& surface) {
-  Points3 f, x = surface.rest_positions, v = Points3::Zero(3, surface.nodeCount());
-  std::vector<double> us;
-  for (int k = 0; k < 300; ++k) {
-    const auto t0 = Clock::now();
-    referenceForcePass(surface, x, v, f);
-    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
-  }
-  return summarise(us).median;
 }
 
 struct Setting {
@@ -169,49 +104,12 @@ SceneDef sceneFor(ModelKind model, double force, tissue::IntegratorKind kind, co
   return s;
 }
 
-// Static equilibrium of a localized body under the loads, with its own region
-// policy (or every vertex simulated).
-struct Static {
-  double deflection = 0.0;  // m, along the load
-  Points3 x;
-  std::vector<int> region;
-};
-Static staticSolution(ModelKind model, const tissue::TriangleMesh& mesh, const tissue::MassSpringModel& surface,
-                      const tissue::CenterlineDef& centerline, const bench::NodeLoads& loads,
-                      const tissue::LocalizationDef& ldef) {
-  tissue::LocalizedBody body(mesh, surface,
-                             model == ModelKind::kHybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR,
-                             centerline, ldef, tissue::IntegratorDef{});
-  for (std::size_t k = 0; k < loads.vertices.size(); ++k) body.externalForces().col(loads.vertices[k]) = loads.forces[k];
-  body.solveStatic(1e-11);
-  return Static{bench::loadedDeflection(body.positions(), surface.rest_positions, loads), body.positions(),
-                body.regionVertices()};
-}
-
-// Free vertices outside the static region: their summed displacement against
-// the same vertices' in the fully simulated model (the issue's "vertices outside
-// every region moving at least 90% of what they move in the fully simulated
-// hybrid"). Negative when no free vertex is outside.
-double outsideMotion(const Static& own, const Static& all, const tissue::MassSpringModel& surface) {
-  std::vector<std::uint8_t> in(surface.nodeCount(), 0);
-  for (int v : own.region) in[v] = 1;
-  double moved = 0.0, reference = 0.0;
-  int outside = 0;
-  for (int v = 0; v < surface.nodeCount(); ++v) {
-    if (in[v] || surface.pinned[v]) continue;
-    ++outside;
-    moved += (own.x.col(v) - surface.rest_positions.col(v)).norm();
-    reference += (all.x.col(v) - surface.rest_positions.col(v)).norm();
-  }
-  return outside > 0 && reference > 0 ? moved / reference : -1.0;
-}
-
 struct Run {
   bool halted = false;
   tissue::IntegratorKind integrator = tissue::IntegratorKind::kFastImplicit;
-  Frames frames;
+  bench::FrameStats frames;
   double median_window = 0.0;  // µs, median of the first kSelectionFrames frames (Table 1's run)
-  Frames cpu;  // thread CPU µs per frame: what is left once preemption is taken out of the wall time
+  bench::FrameStats cpu;  // thread CPU µs per frame: what is left once preemption is taken out of the wall time
   double quiet_max = 0.0;  // µs, largest frame that neither rebuilds nor follows a rebuild
   double region_mean = 0.0;
   int region_max = 0;
@@ -266,25 +164,18 @@ Run runWorld(const SceneDef& scene, const bench::NodeLoads& loads, int frames) {
     r.region_max = std::max(r.region_max, region);
     r.deflection.push_back(bench::loadedDeflection(*world.renderData().positions, rest_x, loads));
   }
-  r.frames = summarise(us);
-  r.median_window = summarise(std::vector<double>(us.begin(), us.begin() + std::min<std::ptrdiff_t>(kSelectionFrames, us.size()))).median;
-  r.cpu = summarise(cpu);
+  r.frames = bench::summariseFrames(us);
+  r.median_window = bench::summariseFrames(std::vector<double>(us.begin(), us.begin() + std::min<std::ptrdiff_t>(kSelectionFrames, us.size()))).median;
+  r.cpu = bench::summariseFrames(cpu);
   r.quiet_max = quiet.empty() ? 0.0 : *std::max_element(quiet.begin(), quiet.end());
   r.region_mean = us.empty() ? 0.0 : region_sum / static_cast<double>(us.size());
   return r;
 }
 
-// First frame from which the deflection stays within 1% of the target (bench_table1.cpp).
-int framesToSettle(const std::vector<double>& d, double target) {
-  int settled = -1;
-  for (int k = static_cast<int>(d.size()) - 1; k >= 0; --k) {
-    if (std::abs(d[k] - target) > 0.01 * std::abs(target)) break;
-    settled = k + 1;
-  }
-  return settled;
-}
-
 const char* name(ModelKind m) { return m == ModelKind::kLocalized ? "LR" : "hybrid"; }
+tissue::LocalizedKind kindOf(ModelKind m) {
+  return m == ModelKind::kHybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR;
+}
 
 struct Case {
   ModelKind model = ModelKind::kHybrid;
@@ -331,18 +222,19 @@ int main(int argc, char** argv) {
       const bench::NodeLoads loads = bench::pointLoad(mesh, kLoadVertex, F);
       tissue::LocalizationDef every;
       every.simulate_all = true;
-      const Static all = staticSolution(model, mesh, surface, cal.fitted, loads, every);
+      const bench::LocalizedStatic all = bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, every);
       const Run all_run = runWorld(sceneFor(model, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, every), loads, 50);
       for (int s = 0; s < static_cast<int>(sweep.size()); ++s) {
         Case c;
         c.model = model;
         c.force = F;
         c.setting = s;
-        const Static own = staticSolution(model, mesh, surface, cal.fitted, loads, sweep[s].def);
+        const bench::LocalizedStatic own =
+            bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, sweep[s].def);
         c.own_static = own.deflection;
         c.all_static = all.deflection;
         c.static_region = static_cast<int>(own.region.size());
-        c.outside = outsideMotion(own, all, surface);
+        c.outside = bench::outsideMotion(own, all, surface);
         c.have_50ms = !all_run.halted && all_run.deflection.size() >= 50;
         c.all_50ms = c.have_50ms ? all_run.deflection[49] : 0.0;
         cases.push_back(std::move(c));
@@ -353,7 +245,7 @@ int main(int argc, char** argv) {
 
   std::vector<double> units;
   for (int run = 0; run < runs; ++run) {
-    const double unit_us = measureUnit(surface);
+    const double unit_us = bench::measureUnit(surface);
     units.push_back(unit_us);
     for (Case& c : cases) {
       const bench::NodeLoads loads = bench::pointLoad(mesh, kLoadVertex, c.force);
@@ -363,7 +255,7 @@ int main(int argc, char** argv) {
         // Table 1's rule: the first integrator whose run settles within 1% of the model's own static solution.
         for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
           r = runWorld(sceneFor(c.model, c.force, kind, cal.fitted, ldef), loads, frames);
-          c.settle = r.halted ? -1 : framesToSettle(r.deflection, c.own_static);
+          c.settle = r.halted ? -1 : bench::framesToSettle(r.deflection, c.own_static);
           if (c.settle > 0 && c.settle <= kSelectionFrames) break;
         }
         c.first = r;

@@ -2,7 +2,12 @@
 // models under a local (LF) and a global (GF) load at 20, 50, 100 and 500 mN on
 // the default 1142/2280 vessel with the default material, beside their
 // localization and model errors, and btSoftBody on the same mesh, pins and
-// loads. Writes docs/results/table1.md (pass an output path to override).
+// loads. The hybrid appears twice: with the default localization policy
+// (regions grown from 4 mm while their boundary moves) and with fixed 5 mm
+// regions (initial_radius 5 mm, growth_step 0): of the fixed sizes that met
+// the LF time target in bench_region_sweep, the one with the smallest
+// localization error. Writes docs/results/table1.md (pass an output path to
+// override).
 //
 //   bench_table1 [frames=100] [out=docs/results/table1.md]
 //
@@ -12,6 +17,7 @@
 // first force pass (springs and hinges with std::atan2), not the library's
 // computeForces: that one got faster, and a unit that moves with the code
 // would hide exactly the gains the ratios are meant to show.
+#include "bench_common.hpp"
 #include "softbody_baseline.hpp"
 
 #include <sutura/engine/world.hpp>
@@ -20,12 +26,12 @@
 #include <sutura/tissue/vessel.hpp>
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
 #include <fstream>
-#include <numbers>
+#include <iterator>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -35,24 +41,34 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr int kLoadVertex = 570;  // mid-span, ring 28
+using bench::kLoadVertex;  // mid-span, ring 28
 constexpr double kForces[] = {0.020, 0.050, 0.100, 0.500};
+constexpr int kMidRing = 28;  // the mid-span ring of the default vessel
 
-struct Frames {
-  double median = 0, p99 = 0, max = 0;
+// A row group of the table: a model and, for LR and hybrid, its region policy.
+struct Variant {
+  ModelKind model = ModelKind::kSurface;
+  const char* label = "";
+  tissue::LocalizationDef localization;
 };
-Frames summarise(std::vector<double> us) {
-  Frames f;
-  if (us.empty()) return f;
-  std::sort(us.begin(), us.end());
-  f.median = us[us.size() / 2];
-  f.p99 = us[std::min(us.size() - 1, static_cast<std::size_t>(std::ceil(0.99 * us.size())) - 1)];
-  f.max = us.back();
-  return f;
+
+// The hybrid with fixed regions: every region keeps initial_radius (growth_step
+// 0 disables growth), so it is built once per load and never rebuilt.
+tissue::LocalizationDef fixedRegions(double radius) {
+  tissue::LocalizationDef d;
+  d.initial_radius = radius;
+  d.growth_step = 0.0;
+  return d;
+}
+
+tissue::LocalizationDef everyVertex() {
+  tissue::LocalizationDef d;
+  d.simulate_all = true;
+  return d;
 }
 
 SceneDef sceneFor(ModelKind model, bool local, double force, tissue::IntegratorKind kind,
-                  const tissue::CenterlineDef& centerline, bool simulate_all = false) {
+                  const tissue::CenterlineDef& centerline, const tissue::LocalizationDef& localization) {
   SceneDef s;
   s.name = "table1";
   s.tissue.model = model;
@@ -60,7 +76,7 @@ SceneDef sceneFor(ModelKind model, bool local, double force, tissue::IntegratorK
   s.tissue.integrator.chord_iterations = 1;
   s.tissue.pins.push_back(PinDef{});
   s.tissue.centerline = centerline;
-  s.tissue.localization.simulate_all = simulate_all;
+  s.tissue.localization = localization;
   LoadDef load;
   if (local) {
     load.target = LoadDef::Target::kVertexNormal;
@@ -82,24 +98,45 @@ bench::NodeLoads nodeLoads(const tissue::TriangleMesh& mesh, const std::vector<s
   return local ? bench::pointLoad(mesh, kLoadVertex, force) : bench::groupLoad(pinned, 10, 1, force, Vec3(0, -1, 0));
 }
 
+tissue::LocalizedKind kindOf(ModelKind m) {
+  return m == ModelKind::kHybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR;
+}
+
 // Static solution of a model under a load: the full surface by Newton, LR and
 // hybrid through their own body (its localization policy, or every vertex).
 double staticDeflection(ModelKind model, const tissue::TriangleMesh& mesh, const tissue::MassSpringModel& surface,
-                        const tissue::CenterlineDef& centerline, const bench::NodeLoads& loads, bool simulate_all) {
+                        const tissue::CenterlineDef& centerline, const bench::NodeLoads& loads,
+                        const tissue::LocalizationDef& ldef) {
   if (model == ModelKind::kSurface) return bench::referenceStatic(surface, loads).deflection;
-  tissue::LocalizationDef ldef;
-  ldef.simulate_all = simulate_all;
-  tissue::LocalizedBody body(mesh, surface,
-                             model == ModelKind::kHybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR,
-                             centerline, ldef, tissue::IntegratorDef{});
-  for (std::size_t k = 0; k < loads.vertices.size(); ++k) body.externalForces().col(loads.vertices[k]) = loads.forces[k];
-  body.solveStatic(1e-11);
-  return bench::loadedDeflection(body.positions(), surface.rest_positions, loads);
+  return bench::localizedStatic(kindOf(model), mesh, surface, centerline, loads, ldef).deflection;
+}
+
+// The full surface model's static positions under the loads (Newton, 1e-11,
+// as bench::referenceStatic).
+Points3 surfaceStaticPositions(const tissue::MassSpringModel& surface, const bench::NodeLoads& loads) {
+  tissue::MassSpringState state = tissue::makeState(surface);
+  state.f_ext.setZero();
+  for (std::size_t k = 0; k < loads.vertices.size(); ++k) state.f_ext.col(loads.vertices[k]) += loads.forces[k];
+  tissue::solveStatic(surface, state, 1e-11);
+  return state.x;
+}
+
+// Mid-span deflection: the mean displacement of the mid ring's vertices along
+// the loads' summed direction (-y under GF, as the Hybrid issue's unit test
+// measures it; the inward normal of the loaded vertex under LF), m.
+double midSpanDeflection(const Points3& x, const Points3& rest, const bench::NodeLoads& loads) {
+  Vec3 direction = Vec3::Zero();
+  for (const Vec3& f : loads.forces) direction += f;
+  direction.normalize();
+  const int around = tissue::VesselDef{}.around;
+  double sum = 0.0;
+  for (int k = 0; k < around; ++k) sum += (x.col(kMidRing * around + k) - rest.col(kMidRing * around + k)).dot(direction);
+  return sum / around;
 }
 
 struct Run {
   bool halted = false;
-  Frames frames;
+  bench::FrameStats frames;
   std::vector<double> deflection;  // per frame
   std::string stages;  // median µs per stage
 };
@@ -127,75 +164,18 @@ Run runWorld(const SceneDef& scene, const bench::NodeLoads& loads, int frames) {
     }
     r.deflection.push_back(bench::loadedDeflection(*world.renderData().positions, rest_x, loads));
   }
-  r.frames = summarise(us);
+  r.frames = bench::summariseFrames(us);
   std::ostringstream ss;
-  for (auto& [name, v] : stage_us) ss << name << " " << static_cast<int>(summarise(v).median) << " ";
+  for (auto& [name, v] : stage_us) ss << name << " " << static_cast<int>(bench::summariseFrames(v).median) << " ";
   r.stages = ss.str();
   return r;
 }
 
-// First frame from which the deflection stays within 1% of the target.
-int framesToSettle(const std::vector<double>& d, double target) {
-  int settled = -1;
-  for (int k = static_cast<int>(d.size()) - 1; k >= 0; --k) {
-    if (std::abs(d[k] - target) > 0.01 * std::abs(target)) break;
-    settled = k + 1;
-  }
-  return settled;
+std::string percent(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%+.1f%%", 100 * v);
+  return b;
 }
-
-// Period-2 oscillation: the last 20 frames alternate up/down at least 16 times
-// with an amplitude above 1e-4 of the deflection.
-bool periodTwo(const std::vector<double>& d) {
-  if (d.size() < 22) return false;
-  int flips = 0;
-  double amplitude = 0;
-  for (std::size_t k = d.size() - 20; k + 1 < d.size(); ++k) {
-    const double a = d[k] - d[k - 1], b = d[k + 1] - d[k];
-    if (a * b < 0) ++flips;
-    amplitude = std::max(amplitude, std::abs(b));
-  }
-  return flips >= 16 && amplitude > 1e-4 * std::abs(d.back());
-}
-
-// The unit: one explicit spring + hinge force pass over the surface model as
-// computeForces was first written (kept verbatim, glibc atan2 included).
-void referenceForcePass(const tissue::MassSpringModel& model, const Points3& x, const Points3& v, Points3& f) {
-  f.setZero(3, model.nodeCount());
-  const tissue::SpringSet& s = model.springs;
-  for (int e = 0; e < s.size(); ++e) {
-    const int a = s.i[e], b = s.j[e];
-    const Vec3 d = x.col(a) - x.col(b);
-    const double len = d.norm();
-    if (len <= 0.0) continue;
-    const Vec3 u = d / len;
-    const double magnitude = s.stiffness[e] * (len - s.rest_length[e]) + s.damping[e] * u.dot(v.col(a) - v.col(b));
-    f.col(a) -= magnitude * u;
-    f.col(b) += magnitude * u;
-  }
-  const tissue::BendingSet& bs = model.bending;
-  std::array<Vec3, 4> g;
-  for (int e = 0; e < bs.size(); ++e) {
-    const auto& nd = bs.nodes[e];
-    const Vec3 e0 = x.col(nd[0]), e1 = x.col(nd[1]), o0 = x.col(nd[2]), o1 = x.col(nd[3]);
-    const Vec3 edge = e1 - e0;
-    const double len = edge.norm();
-    const Vec3 n0 = edge.cross(o0 - e0), n1 = (e0 - e1).cross(o1 - e1);
-    const Vec3 a0 = n0 / n0.squaredNorm(), a1 = n1 / n1.squaredNorm();
-    const Vec3 ehat = edge / len;
-    g[2] = -len * a0;
-    g[3] = -len * a1;
-    g[0] = -((o0 - e1).dot(ehat) * a0 + (o1 - e1).dot(ehat) * a1);
-    g[1] = (o0 - e0).dot(ehat) * a0 + (o1 - e0).dot(ehat) * a1;
-    const double theta = std::atan2(n0.cross(n1).dot(ehat), n0.dot(n1));
-    double rate = 0.0;
-    for (int k = 0; k < 4; ++k) rate += g[k].dot(v.col(nd[k]));
-    const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
-    for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
-  }
-}
-
-const char* name(ModelKind m) { return m == ModelKind::kSurface ? "surface" : m == ModelKind::kLocalized ? "LR" : "hybrid"; }
 
 }  // namespace
 
@@ -215,14 +195,14 @@ int main(int argc, char** argv) {
     std::vector<double> unit, library;
     for (int k = 0; k < 300; ++k) {
       auto t0 = Clock::now();
-      referenceForcePass(surface, x, v, f);
+      bench::referenceForcePass(surface, x, v, f);
       unit.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
       t0 = Clock::now();
       tissue::computeForces(surface, x, v, fe, f);
       library.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
     }
-    unit_us = summarise(unit).median;
-    forces_us = summarise(library).median;
+    unit_us = bench::summariseFrames(unit).median;
+    forces_us = bench::summariseFrames(library).median;
   }
 
   const auto t_cal = Clock::now();
@@ -232,45 +212,95 @@ int main(int argc, char** argv) {
   // Model error: the small-load beam case (1 mN across the mid ring) against Timoshenko.
   const bench::NodeLoads beam = bench::ringLoad(28, 20, 1e-3, Vec3(0, -1, 0));
   const double timoshenko = bench::timoshenkoMidSpan(1e-3, material.youngs_modulus, material.thickness, 3e-3, 0.06);
-  auto modelError = [&](ModelKind m) {
-    return staticDeflection(m, mesh, surface, cal.fitted, beam, false) / timoshenko - 1.0;
+  auto modelError = [&](ModelKind m, const tissue::LocalizationDef& ldef) {
+    return staticDeflection(m, mesh, surface, cal.fitted, beam, ldef) / timoshenko - 1.0;
   };
 
+  const std::vector<Variant> variants = {{ModelKind::kSurface, "surface", {}},
+                                         {ModelKind::kLocalized, "LR", {}},
+                                         {ModelKind::kHybrid, "hybrid", {}},
+                                         {ModelKind::kHybrid, "hybrid, 5 mm regions", fixedRegions(5e-3)}};
+
+  // Per load case (LF then GF, each force): the full surface model's static
+  // positions, and per localized model its fully simulated static solution and
+  // t = 50 ms run. Both hybrid variants share them: with every vertex simulated
+  // the region policy plays no part.
+  struct Reference {
+    bool ready = false;
+    bench::LocalizedStatic all;
+    Run all_run;
+  };
+  constexpr int kCases = 2 * static_cast<int>(std::size(kForces));
+  std::vector<Points3> surface_x(kCases);
+  std::vector<Reference> lr_reference(kCases), hybrid_reference(kCases);
+
   std::ostringstream table;
-  table << "| model | load | F (mN) | integrator | median µs | p99 µs | max µs | median/unit | p99/unit | settle frames (1%) | period-2 | deflection (mm) | own static (mm) | localization error, static | localization error, 50 ms | model error (beam) | stages (median µs) |\n";
-  table << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  for (ModelKind model : {ModelKind::kSurface, ModelKind::kLocalized, ModelKind::kHybrid}) {
-    const double model_error = modelError(model);
+  table << "| model | load | F (mN) | integrator | median µs | p99 µs | max µs | median/unit | p99/unit | settle frames (1%) | period-2 | deflection (mm) | own static (mm) | localization error, static | localization error, 50 ms | model error (beam) | mid-span vs full model | outside-region motion / fully simulated | stages (median µs) |\n";
+  table << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const Variant& variant : variants) {
+    const ModelKind model = variant.model;
+    const double model_error = modelError(model, variant.localization);
+    int case_index = 0;
     for (bool local : {true, false}) {
       for (double F : kForces) {
+        const int c = case_index++;
         const bench::NodeLoads loads = nodeLoads(mesh, pinned, local, F);
-        const double own_static = staticDeflection(model, mesh, surface, cal.fitted, loads, false);
-        const double all_static =
-            model == ModelKind::kSurface ? own_static : staticDeflection(model, mesh, surface, cal.fitted, loads, true);
+        double own_static = 0.0, all_static = 0.0;
+        std::string mid_span = "-", outside = "-";
+        Reference* reference = nullptr;
+        if (model == ModelKind::kSurface) {
+          own_static = all_static = staticDeflection(model, mesh, surface, cal.fitted, loads, variant.localization);
+        } else {
+          reference = &(model == ModelKind::kHybrid ? hybrid_reference : lr_reference)[c];
+          if (!reference->ready) {
+            reference->all = bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, everyVertex());
+            if (frames >= 50) {
+              reference->all_run = runWorld(
+                  sceneFor(model, local, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, everyVertex()), loads, 50);
+            }
+            reference->ready = true;
+          }
+          if (surface_x[c].size() == 0) surface_x[c] = surfaceStaticPositions(surface, loads);
+          const bench::LocalizedStatic own =
+              bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, variant.localization);
+          own_static = own.deflection;
+          all_static = reference->all.deflection;
+          mid_span = percent(midSpanDeflection(own.x, surface.rest_positions, loads) /
+                                 midSpanDeflection(surface_x[c], surface.rest_positions, loads) -
+                             1.0);
+          const double moved = bench::outsideMotion(own, reference->all, surface);
+          char b[64];
+          if (moved < 0) {
+            std::snprintf(b, sizeof b, "- (none outside)");
+          } else {
+            std::snprintf(b, sizeof b, "%.1f%% (%zu in regions)", 100 * moved, own.region.size());
+          }
+          outside = b;
+        }
         // The fastest integrator that settles within 1% of the model's own static solution.
         Run run;
         tissue::IntegratorKind used = tissue::IntegratorKind::kFastImplicit;
         int settle = -1;
         for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
           used = kind;
-          run = runWorld(sceneFor(model, local, F, kind, cal.fitted), loads, frames);
-          settle = run.halted ? -1 : framesToSettle(run.deflection, own_static);
+          run = runWorld(sceneFor(model, local, F, kind, cal.fitted, variant.localization), loads, frames);
+          settle = run.halted ? -1 : bench::framesToSettle(run.deflection, own_static);
           if (settle > 0) break;
         }
         double error_50ms = 0.0;
-        if (model != ModelKind::kSurface && frames >= 50) {
-          const Run all = runWorld(sceneFor(model, local, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, true), loads, 50);
+        if (reference != nullptr && frames >= 50) {
+          const Run& all = reference->all_run;
           if (!all.halted && run.deflection.size() >= 50) error_50ms = run.deflection[49] / all.deflection[49] - 1.0;
         }
         char row[1024];
         std::snprintf(row, sizeof row,
-                      "| %s | %s | %.0f | %s | %.0f | %.0f | %.0f | %.2f | %.2f | %s | %s | %.4f | %.4f | %+.1f%% | %+.1f%% | %+.1f%% | %s|\n",
-                      name(model), local ? "LF" : "GF", F * 1e3, tissue::toString(used), run.frames.median,
+                      "| %s | %s | %.0f | %s | %.0f | %.0f | %.0f | %.2f | %.2f | %s | %s | %.4f | %.4f | %+.1f%% | %+.1f%% | %+.1f%% | %s | %s | %s|\n",
+                      variant.label, local ? "LF" : "GF", F * 1e3, tissue::toString(used), run.frames.median,
                       run.frames.p99, run.frames.max, run.frames.median / unit_us, run.frames.p99 / unit_us,
                       settle > 0 ? std::to_string(settle).c_str() : (run.halted ? "halted" : "no"),
-                      periodTwo(run.deflection) ? "yes" : "no", run.deflection.empty() ? 0.0 : run.deflection.back() * 1e3,
+                      bench::periodTwo(run.deflection) ? "yes" : "no", run.deflection.empty() ? 0.0 : run.deflection.back() * 1e3,
                       own_static * 1e3, 100 * (own_static / all_static - 1.0), 100 * error_50ms, 100 * model_error,
-                      run.stages.c_str());
+                      mid_span.c_str(), outside.c_str(), run.stages.c_str());
         table << row;
         std::fprintf(stderr, "%s", row);
       }
@@ -298,7 +328,7 @@ int main(int argc, char** argv) {
         const bench::CaseResult c = bench::runCase(mesh, pinned, sdef, loads, std::max(frames, 300));
         char row[1024];
         std::snprintf(row, sizeof row,
-                      "| btSoftBody (%d it) | %s | %.0f | PBD | %.0f | %.0f | %.0f | %.2f | %.2f | %s | - | %.4f | %.4f (surface) | - | - | %+.1f%% | - |\n",
+                      "| btSoftBody (%d it) | %s | %.0f | PBD | %.0f | %.0f | %.0f | %.2f | %.2f | %s | - | %.4f | %.4f (surface) | - | - | %+.1f%% | - | - | - |\n",
                       iterations, local ? "LF" : "GF", F * 1e3, c.times.median_us, c.times.p99_us, c.times.max_us,
                       c.times.median_us / unit_us, c.times.p99_us / unit_us, bench::toString(c.settling),
                       c.deflection * 1e3, reference * 1e3, 100 * sb_model_error);
@@ -323,6 +353,14 @@ int main(int argc, char** argv) {
       << "- integrator: the first of fast_implicit, implicit_euler whose run settles within 1% of the model's own static solution.\n"
       << "- localization error: the model with its regions against the same model with every vertex simulated (static, converged; and at t = 50 ms).\n"
       << "- model error: 1 mN across the mid-span ring against the thin-walled tube (Timoshenko " << timoshenko * 1e3 << " mm).\n"
+      << "- hybrid, 5 mm regions: the same hybrid model and calibration with fixed regions (initial_radius 5 mm, "
+         "growth_step 0): one region per loaded vertex, built on the first frame and never grown (docs/results/region_sweep.md "
+         "chose the size). Its fully simulated reference is the hybrid's.\n"
+      << "- mid-span vs full model (LR and hybrid): static; the mean displacement of the mid-span ring's vertices (ring "
+      << kMidRing << ") along the load against the full surface model's. The Hybrid issue's target is under GF, within 10%.\n"
+      << "- outside-region motion (LR and hybrid): static; the summed displacement of the free vertices outside every "
+         "region against the same vertices' in the same model fully simulated (for LR that is the surface model), with "
+         "the number of region vertices. The Hybrid issue's target is at least 90%.\n"
       << "- btSoftBody: fitted at LF 50 mN, 10 iterations: kLST " << fit.link_stiffness << ", mass " << fit.total_mass * 1e3
       << " g (" << fit.mass_ratio << "x the wall mass), fit residual " << fit.residual_relative << "; compared with the surface model's static deflection.\n\n"
       << table.str();
