@@ -445,8 +445,6 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     } catch (const InputError& e) {
       throw InputError(tc.field(e.where().substr(e.where().find("::") + 2)).str(), messageOf(e));
     }
-    if (scene.tissue.model != ModelKind::kSurface)
-      throw InputError(tc.str(), "tissue_contact needs the \"surface\" tissue model (lr and hybrid solves take no contact springs)");
     if (scene.tissue.integrator.kind == tissue::IntegratorKind::kSymplecticEuler)
       throw InputError(tc.str(), "tissue_contact needs an implicit integrator, not symplectic_euler (its springs are in the solve)");
   }

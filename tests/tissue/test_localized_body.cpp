@@ -283,5 +283,45 @@ TEST(LocalizedBody, ZeroGrowthStepKeepsTheRegionFixed) {
   EXPECT_LT(vertices, 120);
 }
 
+// Two separate vessel ends in one mesh (the suture scene's): the hybrid's
+// centerline is cut between them at construction, so a load on one end does not
+// move the other through a centerline spanning the gap.
+TEST(LocalizedBody, HybridOfTwoPiecesHasACenterlineCutBetweenThem) {
+  VesselDef def;
+  def.length = 10e-3;
+  def.rings = 11;
+  TriangleMesh a = makeVessel(def), mesh = a;
+  const int n = a.vertexCount();
+  mesh.vertices.conservativeResize(3, 2 * n);
+  mesh.vertices.rightCols(n) = a.vertices;
+  mesh.vertices.rightCols(n).row(2).array() += 15e-3;  // 5 mm gap
+  for (const Triangle& t : a.triangles) mesh.triangles.push_back({t[0] + n, t[1] + n, t[2] + n});
+  std::vector<std::uint8_t> pinned(2 * n, 0);
+  for (int i = 0; i < 2 * n; ++i) pinned[i] = mesh.vertices(2, i) < 1e-9 || mesh.vertices(2, i) > 25e-3 - 1e-9;
+  const MassSpringModel surface = buildSurfaceModel(mesh, MaterialDef{}, pinned, Vec3::Zero());
+  CenterlineDef line = calibration().fitted;
+  line.node_count = 0;
+  LocalizedBody body(mesh, surface, LocalizedKind::kHybrid, line, LocalizationDef{}, IntegratorDef{});
+  // Cut from the first piece's last loaded node to the second's first: the
+  // unloaded nodes in the gap carry no spring.
+  int cut = 0;
+  for (int c = 0; c + 1 < body.centerline().real_count; ++c) cut += body.centerline().segmentCut(c);
+  EXPECT_GE(cut, 1);
+  EXPECT_LE(cut, 5);
+  const int loaded = 8 * def.around + 3;  // near the first end's free (inner) end
+  body.externalForces().col(loaded) = Vec3(0, -0.01, 0);
+  for (int f = 0; f < 200; ++f) {
+    const StepReport r = body.step(1e-3);
+    ASSERT_TRUE(r.stable) << "frame " << f << ": " << r.failure;
+  }
+  double first = 0.0, second = 0.0;
+  for (int i = 0; i < 2 * n; ++i) {
+    const double moved = (body.positions().col(i) - surface.rest_positions.col(i)).norm();
+    (i < n ? first : second) = std::max(i < n ? first : second, moved);
+  }
+  EXPECT_GT(first, 1e-5);
+  EXPECT_LT(second, 1e-12);
+}
+
 }  // namespace
 }  // namespace sutura::tissue

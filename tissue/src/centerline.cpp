@@ -155,12 +155,12 @@ std::vector<int> cutCenterline(Centerline& line, const std::vector<int>& compone
       }
     }
   }
-  // A node no mass is bound to goes with its lower neighbour's owner (then the upper's).
-  for (int c = 1; c < n; ++c) if (owner[c] < 0) owner[c] = owner[c - 1];
-  for (int c = n - 2; c >= 0; --c) if (owner[c] < 0) owner[c] = owner[c + 1];
+  // A node no mass is bound to (in the gap between two pieces) belongs to no
+  // piece: every segment at it is cut, so it carries no spring. (Left hanging
+  // off a piece as a massless free chain, it made the implicit step diverge.)
   std::vector<int> newly_cut;
   for (int c = 0; c + 1 < n; ++c) {
-    if (owner[c] != owner[c + 1] && !line.segment_cut[c]) {
+    if ((owner[c] != owner[c + 1] || owner[c] < 0) && !line.segment_cut[c]) {
       line.segment_cut[c] = 1;
       newly_cut.push_back(c);
     }

@@ -141,6 +141,11 @@ struct LocalizedBody::Impl {
       if (!(cdef.stretch_stiffness > 0) || !(cdef.bending_stiffness > 0) || !(cdef.radial_stiffness > 0)) {
         throw InputError("centerline", "stretch, bending and radial stiffness must be > 0 (calibrate them first)");
       }
+      // A mesh of several pieces (two vessel ends) gets one centerline cut
+      // between them, as a complete cut would leave it: no spring across the gap.
+      std::vector<int> piece;
+      const int pieces = connectedComponents(mesh.vertexCount(), mesh.triangles, piece);
+      if (pieces > 1) cutCenterline(line, piece, pieces, surface.rest_positions, surface.mass);
       P = line.rest;
       PV = Points3::Zero(3, line.nodeCount());
       centerlineFrames(line, P, frames);

@@ -62,8 +62,8 @@ SurfaceBinding bindToNode(const Centerline& line, int node, const Vec3& p_rest);
 
 // After a complete cut: `component` labels the surface vertices (0..count-1),
 // `rest` their rest positions. Each real node is owned by the component with
-// the most mass bound to it; segments between nodes of different owners are
-// cut; a vertex bound (with nonzero weight) to a node another component owns
+// the most mass bound to it (a node with none by no component); segments
+// between nodes of different owners, or at an unowned node, are cut; a vertex bound (with nonzero weight) to a node another component owns
 // is re-bound to the nearest node its own component owns, at rest (a
 // component owning none keeps its binding). Node mass lives in the model
 // (rebuilt by the caller). Returns the segments newly cut.
