@@ -80,8 +80,8 @@ struct SceneTimes {
   std::map<std::string, std::vector<double>> stages;
 };
 
-SceneTimes sceneSteps() {
-  SceneDef scene = loadSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture.json");
+SceneTimes sceneSteps(const char* name) {
+  SceneDef scene = loadSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/" + name);
   World world(scene);
   SceneTimes out;
   const auto steps = static_cast<int>(scene.duration / scene.time_step + 0.5);
@@ -98,22 +98,28 @@ SceneTimes sceneSteps() {
 
 int main(int argc, char** argv) {
   const int runs = argc > 1 ? std::max(1, std::atoi(argv[1])) : 3;
-  std::vector<double> base, thread_med, thread_p99, scene_med, scene_p99;
+  std::vector<double> base, thread_med, thread_p99, scene_med, scene_p99, lr_med, lr_p99, lr_solve;
   std::map<std::string, std::vector<double>> stage_med, stage_p99;
   for (int r = 0; r < runs; ++r) {
     base.push_back(baselineMedian());
     const std::vector<double> th = threadSteps();
     thread_med.push_back(quantile(th, 0.5));
     thread_p99.push_back(quantile(th, 0.99));
-    const SceneTimes sc = sceneSteps();
+    const SceneTimes sc = sceneSteps("suture.json");
+    // The same scene on the LR body, regions of 3 mm held at the punctures.
+    const SceneTimes lr = sceneSteps("suture_lr.json");
+    lr_med.push_back(quantile(lr.total, 0.5));
+    lr_p99.push_back(quantile(lr.total, 0.99));
+    lr_solve.push_back(quantile(lr.stages.at("solve"), 0.5));
     scene_med.push_back(quantile(sc.total, 0.5));
     scene_p99.push_back(quantile(sc.total, 0.99));
     for (const auto& [name, v] : sc.stages) {
       stage_med[name].push_back(quantile(v, 0.5));
       stage_p99[name].push_back(quantile(v, 0.99));
     }
-    std::printf("run %d: baseline %.2f us, thread %.2f us, scene step %.1f us (p99 %.1f us)\n", r + 1, base.back(),
-                thread_med.back(), scene_med.back(), scene_p99.back());
+    std::printf("run %d: baseline %.2f us, thread %.2f us, scene step %.1f us (p99 %.1f us), LR scene step %.1f us "
+                "(p99 %.1f us)\n",
+                r + 1, base.back(), thread_med.back(), scene_med.back(), scene_p99.back(), lr_med.back(), lr_p99.back());
   }
   const double b = quantile(base, 0.5);
   std::printf("\n| measurement | median of %d runs (us) | p99 (us) | median / baseline |\n| --- | --- | --- | --- |\n", runs);
@@ -122,6 +128,9 @@ int main(int argc, char** argv) {
               quantile(thread_p99, 0.5), quantile(thread_med, 0.5) / b);
   std::printf("| suture scene, full World::step | %.1f | %.1f | %.1f |\n", quantile(scene_med, 0.5), quantile(scene_p99, 0.5),
               quantile(scene_med, 0.5) / b);
+  std::printf("| suture_lr scene (LR, fixed 3 mm regions at the punctures), full World::step | %.1f | %.1f | %.1f |\n",
+              quantile(lr_med, 0.5), quantile(lr_p99, 0.5), quantile(lr_med, 0.5) / b);
+  std::printf("| suture_lr scene stage `solve` | %.2f | | %.2f |\n", quantile(lr_solve, 0.5), quantile(lr_solve, 0.5) / b);
   for (const auto& [name, v] : stage_med)
     std::printf("| scene stage `%s` | %.2f | %.2f | %.2f |\n", name.c_str(), quantile(v, 0.5), quantile(stage_p99[name], 0.5),
                 quantile(v, 0.5) / b);

@@ -43,8 +43,8 @@ int nearest(const Points3& x, const Vec3& p) {
   return best;
 }
 
-SceneRun runScene(double duration) {
-  SceneDef scene = loadSceneFile(kScene);
+SceneRun runScene(double duration, const std::string& path = kScene) {
+  SceneDef scene = loadSceneFile(path);
   scene.duration = duration;
   World world(scene);
   SceneRun run;
@@ -197,6 +197,29 @@ TEST(SutureScene, KnotNeverPassesAPuncture) {
 }
 
 // Bad suture input names the field; a scene without the blocks builds no suture stage.
+// assets/scenes/suture_lr.json: the same stitch on the LR body, regions of 3 mm
+// around the needle's contacts and held at every puncture. The stitch is the
+// same: four piercings within one step of the threshold, each handed to the
+// thread, the knot seated, thread loads cancelling.
+TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
+  const std::string path = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture_lr.json";
+  const SceneRun run = runScene(loadSceneFile(path).duration, path);
+  EXPECT_EQ(count(run, EventKind::kPiercing), 4);
+  EXPECT_EQ(count(run, EventKind::kKnotSeated), 1);
+  const std::vector<int> k = piercingSteps(run);
+  ASSERT_EQ(k.size(), 4u);
+  for (int i : k) {
+    const double increment = run.samples[i].tip_tension - run.samples[i - 1].tip_tension;
+    std::printf("LR: piercing at t = %.3f s, T = %.4f N (increment %.4f N)\n", run.samples[i].t, run.samples[i].tip_tension,
+                increment);
+    EXPECT_GT(run.samples[i].tip_tension, kThreshold);
+    EXPECT_LE(run.samples[i].tip_tension - kThreshold, increment);
+  }
+  EXPECT_EQ(run.samples.back().thread_punctures, 4);
+  EXPECT_TRUE(run.samples.back().knot_seated);
+  for (const Sample& s : run.samples) EXPECT_LT(s.third_law.norm(), 1e-9) << "t = " << s.t;
+}
+
 TEST(SutureScene, BadInputNamesTheField) {
   const std::string needle =
       R"("tools": [{"kind": "needle", "keyframes": [{"time": 0, "position": [0, 0.01, 0.03]}]}])";
