@@ -1,5 +1,7 @@
 #include "world_impl.hpp"
 
+#include <sutura/tissue/surface_tension.hpp>
+
 #include <algorithm>
 
 namespace sutura {
@@ -121,13 +123,21 @@ ForceReadout World::forces() const {
   } else {
     for (Eigen::Index i = 0; i < w.state.f_ext.cols(); ++i) out.external_load_W += w.state.f_ext.col(i);
   }
-  Points3 f;
-  // Implicit contact forces are not in f_ext; the clamp reaction must see them.
-  const Points3 loads = w.tool_world && w.implicitContact() ? Points3(w.state.f_ext + w.f_contact) : w.state.f_ext;
-  tissue::computeForces(w.model, w.state.x, w.state.v, loads, f);
+  // The clamps hold the pinned nodes against everything else acting on them:
+  // the internal forces of the springs that leave the pinned set (those inside
+  // it cancel: surfaceTension's sum) and the loads and weight on the pinned
+  // nodes themselves (their drag vanishes: they do not move). This touches only
+  // the springs at the pins, not a force pass over the whole wall, so a trainer
+  // reading forces() every frame does not pay for the mesh.
+  const bool implicit_loads = w.tool_world && w.implicitContact();  // contact springs' forces are not in f_ext
+  std::vector<int> pinned;
   for (int i = 0; i < w.model.nodeCount(); ++i) {
-    if (w.model.pinned[i]) out.clamp_reaction_W -= f.col(i);
+    if (!w.model.pinned[i]) continue;
+    pinned.push_back(i);
+    out.clamp_reaction_W -= w.state.f_ext.col(i) + w.model.mass[i] * w.model.gravity;
+    if (implicit_loads) out.clamp_reaction_W -= w.f_contact.col(i);
   }
+  if (!pinned.empty()) out.clamp_reaction_W -= tissue::surfaceTension(w.model, w.state.x, w.state.v, pinned).force_W;
   // Soft pins: their supports' pull on the tissue is part of the clamp's reaction.
   out.clamp_reaction_W += tissue::supportReaction(w.model, w.state.x);
   return out;
