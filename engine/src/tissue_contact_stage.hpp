@@ -3,26 +3,20 @@
 //
 //   add():    before the solve. Vertex-triangle proximity between parts of the
 //             surface on the start-of-step positions (collision::TissueProximity);
-//             every penetrating pair becomes two contact springs in the solve.
+//             every penetrating pair becomes one 4-node contact spring in the solve.
 //   finish(): after the solve. The springs' forces at the end of the step are read
 //             back, and the springs are taken out of World::Impl::contact_springs,
 //             so the tools' readouts never see them.
 //
-// Why two springs per pair. The pair's gap g = n . (p_V - sum_j b_j p_j) couples the
-// vertex with the triangle's three nodes, a 4-node spring, and its tangent
-// k n n^T (x) w w^T (w = (1, -b0, -b1, -b2)) has blocks between the two parts, which
-// the integrator's sparse pattern does not hold (tissue::ContactSpring has three
-// nodes and the pattern only the mesh's own couplings). A rank-one term with full
-// support cannot be split into non-negative springs of smaller support, so the pair
-// is split by freezing the other side for the step: the vertex against the triangle
-// point where it was at the start of the step, and the triangle against the
-// vertex's start position. Each side's stiffness is in the solve, so the split is
-// stable at any stiffness (across steps it is a Jacobi iteration in which a side
-// follows the other's change by k / (k + K_side) < 1; extrapolating the reference
-// with x + dt v instead made it chatter). The two forces differ by
-// k n . (dx_V + dx_T), the two sides' motion along n within the step, which
-// vanishes at rest; it is measured and reported
-// (TissueContactReadout::on_vertices_W + on_triangles_W).
+// One spring per pair, on both sides at once: gap g = n . (sum_j b_j p_j - p_V), nodes
+// (t0, t1, t2, V), weights w = (b0, b1, b2, -1). The weights sum to zero, so the force
+// on V and the forces on the triangle's nodes are equal and opposite to round-off
+// (TissueContactReadout::on_vertices_W + on_triangles_W), within the step as at rest.
+// Its tangent k n n^T (x) w w^T couples the two parts; tissue::Integrator adds those
+// blocks to its pattern and keeps them while the pairs persist. (It replaced a split
+// into a vertex spring and a triangle spring, each against the other side's
+// start-of-step position: stable, but the two forces differed by k n . (dx_V + dx_T),
+// 1.6e-4 of the contact force on the two-box test.)
 #pragma once
 
 #include <sutura/collision/tissue_contact.hpp>
@@ -50,7 +44,7 @@ class TissueContactStage {
   std::optional<collision::TissueProximity> finder_;
   std::uint64_t topology_version_ = 0;
   std::vector<collision::TissueContact> contacts_, previous_;
-  std::vector<int> pushing_;   // index into contacts_ of each spring pair
+  std::vector<int> pushing_;   // index into contacts_ of each spring
   std::size_t first_spring_ = 0;  // where this stage's springs start in contact_springs
   TissueContactReadout out_;
 };

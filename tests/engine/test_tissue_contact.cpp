@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -132,10 +134,15 @@ TEST(TissueContactScene, PressedBlocksStopAtThePenaltyDepthAndBalance) {
   // The whole load on a single spring would sink it by load / k; sharing it over
   // the face's vertices, the parts never get that deep.
   const double penalty_depth = load / kStiffness;
-  double worst_overlap = 0.0, net_at_300 = 0.0;
+  double worst_overlap = 0.0, worst_defect = 0.0;  // defect: |net contact force| / contact force
+  std::vector<double> solve_us;  // the solve stage of the steps with pushing pairs (printed, not asserted)
   for (int k = 0; k < 600; ++k) {
     ASSERT_TRUE(world.step()) << "step " << k;
-    if (k == 299) net_at_300 = (world.tissueContact().on_vertices_W + world.tissueContact().on_triangles_W).norm();
+    if (world.tissueContact().pushing > 0)
+      for (const Profile::Stage& s : world.lastProfile().stages)
+        if (std::string(s.name) == "solve") solve_us.push_back(s.microseconds);
+    const TissueContactReadout c = world.tissueContact();
+    if (c.normal_force > 0.0) worst_defect = std::max(worst_defect, (c.on_vertices_W + c.on_triangles_W).norm() / c.normal_force);
     worst_overlap = std::max(worst_overlap, worstOverlap(world, boxes));
     EXPECT_LE(world.tissueContact().max_depth, penalty_depth) << "step " << k;
   }
@@ -147,18 +154,20 @@ TEST(TissueContactScene, PressedBlocksStopAtThePenaltyDepthAndBalance) {
   // Settled: the contact carries part of the pull (the upper box's own wall and
   // clamp hold the rest), pushing the faces apart.
   const Vec3 up = r.on_vertices_W + r.on_triangles_W;
-  std::printf("pushing %d, max depth %.3e m, overlap %.3e m, normal %.9e N, net %.3e N (%.3e N at step 300), load %.3e N\n",
-              r.pushing, r.max_depth, worst_overlap, r.normal_force, up.norm(), net_at_300, load);
+  std::sort(solve_us.begin(), solve_us.end());
+  std::printf("pushing %d, max depth %.3e m, overlap %.3e m, normal %.9e N, net %.3e N (worst over the steps %.2e of the contact force), load %.3e N\n",
+              r.pushing, r.max_depth, worst_overlap, r.normal_force, up.norm(), worst_defect, load);
+  if (!solve_us.empty())
+    std::printf("solve with contact: %zu steps, median %.1f us\n", solve_us.size(), solve_us[solve_us.size() / 2]);
   EXPECT_GT(r.normal_force, 0.1 * load);
   EXPECT_LT(r.normal_force, load);
-  // ... and Newton's third law, up to the split of each pair into a vertex spring
-  // and a triangle spring against the other side's start-of-step position
-  // (engine/src/tissue_contact_stage.hpp): the two differ by k n . (dx_V + dx_T),
-  // the pair's motion within the step, so the net force is small and shrinks as
-  // the faces settle. Exact balance (to round-off) needs one 4-node spring in the
-  // solve, which the integrator's pattern does not hold yet.
-  EXPECT_LT(up.norm(), 1e-3 * r.normal_force);
-  EXPECT_LT(up.norm(), net_at_300);
+  // ... and Newton's third law to round-off, within every step: each pair is one
+  // 4-node spring, weights (b0, b1, b2, -1) summing to zero
+  // (engine/src/tissue_contact_stage.hpp). (Split into a vertex and a triangle
+  // spring against each other's start-of-step position, the defect was 1.5e-4 of
+  // the contact force.)
+  EXPECT_LT(up.norm(), 1e-12 * r.normal_force);
+  EXPECT_LT(worst_defect, 1e-12);
   EXPECT_EQ(world.takeEvents().size(), 0u);
 }
 
@@ -181,7 +190,7 @@ TEST(TissueContactScene, BadInputNamesTheField) {
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"exclusion_rings": 0})"), "/tissue_contact/exclusion_rings");
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"same_component": 1})"), "/tissue_contact/same_component");
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"stifness": 5})"), "/tissue_contact/stifness");
-  EXPECT_EQ(errorAt(R"(, "tissue_contact": {})", "lr"), "/tissue_contact");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {})", "lr"), "no error");  // allowed on LR and hybrid since d8f5fc7
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {})"), "no error");
 }
 

@@ -64,7 +64,7 @@ void contactSprings(const ContactResponseDef& def, std::span<const collision::Co
     const Triangle& t = checkedTriangle(contacts, k, triangles, x0.cols());
     const Group& g = groups.at(c.tool_feature);
     ContactSpring sp;
-    sp.nodes = t;
+    sp.nodes = {t[0], t[1], t[2], -1};  // a triangle point: the fourth slot unused
     sp.weights = {c.barycentric[0], c.barycentric[1], c.barycentric[2]};
     sp.normal_W = c.normal_W;
     sp.stiffness = def.stiffness * c.depth / g.depth_sum;
@@ -88,7 +88,7 @@ ContactResponse springForces(std::span<const ContactSpring> springs, std::span<c
     cf.contact = static_cast<int>(k);
     cf.tool_feature = tool_feature[k];
     cf.force_W = -magnitude * sp.normal_W;
-    cf.point_W = sp.weights[0] * x.col(sp.nodes[0]) + sp.weights[1] * x.col(sp.nodes[1]) + sp.weights[2] * x.col(sp.nodes[2]);
+    cf.point_W = sp.point(x);
     cf.stiffness_W = sp.stiffness * (sp.normal_W * sp.normal_W.transpose());
     out.reaction_W += cf.force_W;
     out.forces.push_back(cf);

@@ -4,9 +4,13 @@
 
 #include <Eigen/SparseCholesky>
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <optional>
+#include <utility>
+#include <vector>
 
 namespace sutura::tissue {
 
@@ -48,10 +52,13 @@ void validateContacts(const MassSpringModel& model, std::span<const ContactSprin
   for (std::size_t k = 0; k < contacts.size(); ++k) {
     const ContactSpring& c = contacts[k];
     const std::string where = "contacts[" + std::to_string(k) + "]";
-    for (int j = 0; j < 3; ++j) {
-      if (c.nodes[j] < 0 || c.nodes[j] >= model.nodeCount())
-        throw InputError(where + ".nodes", "node " + std::to_string(c.nodes[j]) + " out of range");
+    for (int j = 0; j < ContactSpring::kMaxNodes; ++j) {
       if (!std::isfinite(c.weights[j])) throw InputError(where + ".weights", "non-finite");
+      // An unused slot (weight 0) may hold -1; any other index must be a node,
+      // so a stale index left after a cut is caught even where it weighs nothing.
+      const bool unused = c.weights[j] == 0.0 && c.nodes[j] == -1;
+      if (!unused && (c.nodes[j] < 0 || c.nodes[j] >= model.nodeCount()))
+        throw InputError(where + ".nodes", "node " + std::to_string(c.nodes[j]) + " out of range");
     }
     if (!std::isfinite(c.stiffness) || c.stiffness < 0) throw InputError(where + ".stiffness", "must be finite and >= 0");
     if (!c.normal_W.allFinite() || !std::isfinite(c.offset)) throw InputError(where + ".normal_W", "non-finite normal or offset");
@@ -62,28 +69,54 @@ void validateContacts(const MassSpringModel& model, std::span<const ContactSprin
 void addContactForces(std::span<const ContactSpring> contacts, const Points3& x, Points3& f) {
   for (const ContactSpring& c : contacts) {
     const double magnitude = c.force(x);
-    for (int j = 0; j < 3; ++j) f.col(c.nodes[j]) -= (magnitude * c.weights[j]) * c.normal_W;
+    for (int j = 0; j < ContactSpring::kMaxNodes; ++j) {
+      if (c.weights[j] != 0.0) f.col(c.nodes[j]) -= (magnitude * c.weights[j]) * c.normal_W;
+    }
   }
 }
 
-// scale * k w_i w_j n n^T into block (i, j) of every contact (the step's frozen active set). Nodes of one
-// triangle are joined by edge springs, so every block is already in the pattern;
-// pinned rows and columns stay identity.
+// The node pairs the contacts couple whose block the model's own elements do
+// not put in the pattern (sorted, unique, first < second): a tissue-tissue
+// spring's vertex against the other part's triangle nodes. A tool contact's
+// triangle nodes are joined by edge springs and add none. Pinned nodes are
+// left out: their rows and columns are identity.
+void contactCouplings(const MassSpringModel& model, std::span<const ContactSpring> contacts,
+                      const detail::SystemMatrix& system, std::vector<std::pair<int, int>>& out) {
+  out.clear();
+  for (const ContactSpring& c : contacts) {
+    if (c.stiffness == 0.0) continue;
+    for (int a = 0; a < ContactSpring::kMaxNodes; ++a) {
+      const int i = c.nodes[a];
+      if (c.weights[a] == 0.0 || model.pinned[i]) continue;
+      for (int b = a + 1; b < ContactSpring::kMaxNodes; ++b) {
+        const int j = c.nodes[b];
+        if (c.weights[b] == 0.0 || j == i || model.pinned[j]) continue;
+        if (!system.inModelPattern(i, j)) out.emplace_back(std::min(i, j), std::max(i, j));
+      }
+    }
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+// scale * k w_i w_j n n^T into block (i, j) of every contact (the step's frozen
+// active set): the Gauss-Newton tangent of (k/2) g^2, exact since g is linear.
+// Every block is in the pattern (Impl::fitPattern puts in the ones the model
+// lacks); pinned rows and columns stay identity.
 void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, double scale,
-                         Eigen::SparseMatrix<double>& A) {
+                         detail::SystemMatrix& A) {
   for (const ContactSpring& c : contacts) {
     if (c.stiffness == 0.0) continue;
     const Mat3 nn = (scale * c.stiffness) * (c.normal_W * c.normal_W.transpose());
-    for (int a = 0; a < 3; ++a) {
+    for (int a = 0; a < ContactSpring::kMaxNodes; ++a) {
       const int i = c.nodes[a];
-      if (model.pinned[i]) continue;
-      for (int b = 0; b < 3; ++b) {
+      if (c.weights[a] == 0.0 || model.pinned[i]) continue;
+      for (int b = 0; b < ContactSpring::kMaxNodes; ++b) {
         const int j = c.nodes[b];
-        if (model.pinned[j]) continue;
+        if (c.weights[b] == 0.0 || model.pinned[j]) continue;
         const double w = c.weights[a] * c.weights[b];
         if (w == 0.0) continue;
-        for (int r = 0; r < 3; ++r)
-          for (int q = 0; q < 3; ++q) A.coeffRef(3 * i + r, 3 * j + q) += w * nn(r, q);
+        A.addBlock(i, j, w * nn);
       }
     }
   }
@@ -130,6 +163,36 @@ struct Integrator::Impl {
   std::optional<double> prefactored_h;
   bool prefactored_analyzed = false;
   detail::BlockLdlt prefactored;
+  // The step's contact couplings outside the model's pattern (contactCouplings),
+  // and the set the pattern is widened by (a superset of recent ones).
+  std::vector<std::pair<int, int>> couplings, widened;
+
+  // Makes the pattern hold the model's blocks and every coupling of the
+  // step's contacts. A new pattern costs a reset and a symbolic analysis
+  // (counted in report.analyses; on the two-box scene ~270 + ~95 us against a
+  // ~530 us solve), so the pattern keeps the couplings of earlier steps as
+  // explicit zero blocks: a pushing pair that toggles in and out from step to
+  // step (measured on the two-box scene: 19 and 20 pairs in turn) then costs
+  // nothing. Stale blocks still make fill in the factor, so they are dropped
+  // once they outnumber the live ones by more than kStale pairs (about three
+  // vertex-triangle pairs): when the contact ends, for example.
+  void fitPattern(const MassSpringModel& model, std::span<const ContactSpring> contacts) {
+    constexpr std::size_t kStale = 8;
+    contactCouplings(model, contacts, system, couplings);
+    const std::vector<std::pair<int, int>>& held = system.extraBlocks();
+    const std::size_t bound = 2 * couplings.size() + kStale;
+    const bool covered = std::includes(held.begin(), held.end(), couplings.begin(), couplings.end());
+    if (covered && held.size() <= bound) return;
+    widened.clear();
+    if (!covered) std::set_union(held.begin(), held.end(), couplings.begin(), couplings.end(), std::back_inserter(widened));
+    if (covered || widened.size() > bound) widened = couplings;
+    system.reset(model, widened);
+    ldlt_analyzed = false;
+    factorised = false;  // the kept factor belongs to the old pattern
+    // The fast implicit rest factor stays valid (a solve reads only its own
+    // arrays); its analysis is redone before it is next refactored.
+    prefactored_analyzed = false;
+  }
 
   // A new model (a rebuilt region): the pattern, factors and vectors keep their
   // storage, so the first frame after a rebuild does not fault in fresh pages.
@@ -176,6 +239,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
   StepReport report;
   if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
   validateContacts(model, contacts);
+  if (def_.kind != IntegratorKind::kSymplecticEuler) impl_->fitPattern(model, contacts);
   // The rollback copy and the solve vectors live in the scratch: after the
   // first step, assignment reuses their storage, so a step does not allocate.
   Impl& s = *impl_;
@@ -206,7 +270,10 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       const bool newton = def_.kind == IntegratorKind::kImplicitEuler || !contacts.empty();
       if (!newton && s.prefactored_h != h) {
         s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
-        if (!s.prefactored_analyzed) s.prefactored.analyze(s.system);
+        if (!s.prefactored_analyzed) {
+          s.prefactored.analyze(s.system);
+          ++report.analyses;
+        }
         s.prefactored_analyzed = true;
         if (!s.prefactored.factorize(s.system)) throw InputError("integrator", "rest matrix factorisation failed");
         s.prefactored_h = h;
@@ -247,8 +314,11 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         const bool refactor = !s.factorised || rate > 0.25;
         if (newton && refactor) {
           s.system.assemble(model, s.x_trial, 1.0, h, h * h);
-          addContactStiffness(model, contacts, h * h, s.system.mutableMatrix());
-          if (!s.ldlt_analyzed) s.ldlt.analyze(s.system);  // first step on this pattern
+          addContactStiffness(model, contacts, h * h, s.system);
+          if (!s.ldlt_analyzed) {  // first step on this pattern
+            s.ldlt.analyze(s.system);
+            ++report.analyses;
+          }
           s.ldlt_analyzed = true;
           const bool ok = s.ldlt.factorize(s.system);
           s.factorised = true;

@@ -194,7 +194,7 @@ struct LocalizedBody::Impl {
     contact_nodes.clear();
     const int n = surface.nodeCount();
     for (std::size_t k = 0; k < springs.size(); ++k) {
-      for (int j = 0; j < 3; ++j) {
+      for (int j = 0; j < ContactSpring::kMaxNodes; ++j) {
         const int v = springs[k].nodes[j];
         if (springs[k].weights[j] == 0.0) continue;
         if (v < 0 || v >= n) {
@@ -215,7 +215,7 @@ struct LocalizedBody::Impl {
     for (const ContactSpring& s : springs) {
       ContactSpring m = s;
       bool any = false;
-      for (int j = 0; j < 3; ++j) {
+      for (int j = 0; j < ContactSpring::kMaxNodes; ++j) {
         if (s.weights[j] == 0.0) {
           m.nodes[j] = 0;
           continue;

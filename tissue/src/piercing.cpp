@@ -129,8 +129,8 @@ void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points
       // gap = a . (p - q): a contact spring is two-sided within its step
       // (integrator.hpp), so one per axis pulls the hole onto the shaft along a.
       ContactSpring s;
-      s.nodes = p.nodes;
-      s.weights = p.weights;
+      s.nodes = {p.nodes[0], p.nodes[1], p.nodes[2], -1};  // the hole's point: the fourth slot unused
+      s.weights = {p.weights[0], p.weights[1], p.weights[2], 0.0};
       s.normal_W = a;
       s.offset = -s.normal_W.dot(q.point_W);
       s.stiffness = def.hold_stiffness;

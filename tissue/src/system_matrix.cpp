@@ -4,14 +4,25 @@
 #include <Eigen/OrderingMethods>
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 
 namespace sutura::tissue::detail {
 
 SystemMatrix::SystemMatrix(const MassSpringModel& model) { reset(model); }
 
-void SystemMatrix::reset(const MassSpringModel& model) {
+void SystemMatrix::reset(const MassSpringModel& model) { reset(model, {}); }
+
+void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair<int, int>> extra) {
   pinned_.assign(model.pinned.begin(), model.pinned.end());
   const int n = model.nodeCount();
+  for (const auto& [a, b] : extra) {
+    if (a < 0 || b >= n || !(a < b)) {
+      throw std::logic_error("SystemMatrix::reset: extra block (" + std::to_string(a) + ", " + std::to_string(b) +
+                             ") not a pair of distinct nodes in [0, " + std::to_string(n) + ")");
+    }
+  }
+  extra_.assign(extra.begin(), extra.end());
   // The block pattern straight from the elements, one sorted neighbour list per
   // block column (counting sort, then sort + unique per column). Going through
   // ~600k scalar triplets and setFromTriplets took ~100 ms on the vessel, and
@@ -41,6 +52,10 @@ void SystemMatrix::reset(const MassSpringModel& model) {
           if (p != q && nd[p] >= 0 && nd[q] >= 0) visit(nd[p], nd[q]);
         }
       }
+    }
+    for (const auto& [a, b] : extra_) {
+      visit(a, b);
+      visit(b, a);
     }
   };
   auto forEachBlock = [&](auto&& visit) {
@@ -118,6 +133,19 @@ SystemMatrix::BlockSlot SystemMatrix::slot(int a, int b) const {
   const int* found = std::lower_bound(first, last, a);
   if (found == last || *found != a) return -1;  // a coupling to a pinned node: not stored
   return A_.outerIndexPtr()[3 * b] + 3 * static_cast<int>(found - first);
+}
+
+bool SystemMatrix::inModelPattern(int a, int b) const {
+  return hasBlock(a, b) && !std::binary_search(extra_.begin(), extra_.end(), std::pair<int, int>(std::min(a, b), std::max(a, b)));
+}
+
+void SystemMatrix::addBlock(int a, int b, const Mat3& block) {
+  const BlockSlot s = slot(a, b);
+  if (s < 0) {
+    throw std::logic_error("SystemMatrix::addBlock: block (" + std::to_string(a) + ", " + std::to_string(b) +
+                           ") is not in the pattern");
+  }
+  add(s, b, block);
 }
 
 void SystemMatrix::add(BlockSlot s, int b, const Mat3& block) {

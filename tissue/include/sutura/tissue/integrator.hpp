@@ -40,6 +40,10 @@ struct StepReport {
   bool converged = true;     // implicit: residual under tolerance within the iteration limit
   int iterations = 0;        // Newton / chord iterations, summed over substeps
   int factorisations = 0;    // tangent matrix factorisations (implicit Euler)
+  // Symbolic analyses (ordering and factor pattern) of the system matrix: on
+  // the first step, after reset(), and when the pattern changes for the contact
+  // springs (a coupled pair it does not hold, or stale pairs dropped).
+  int analyses = 0;
   // N, force residual norm of the last substep: after its last iteration for
   // implicit Euler; for fast implicit, before its last chord iteration (the
   // residual after it is not evaluated, which saves one force pass a substep).
@@ -48,10 +52,16 @@ struct StepReport {
   std::string failure;       // why `stable` or `converged` is false
 };
 
-// A penalty contact in implicit form: a spring along a fixed normal on a
-// triangle point, for one step. Gap g(x) = normal_W . (sum_j w_j x_j) + offset
+// A penalty contact in implicit form: a spring along a fixed normal on up to
+// four nodes, for one step. Gap g(x) = normal_W . (sum_j w_j x_j) + offset
 // (m; > 0 penetrating); the tissue receives -stiffness g normal_W, spread over
-// the nodes with the weights w. The active set is frozen for the step (the
+// the nodes with the weights w. A slot with weight 0 is unused (its node may
+// be -1). A tool contact is a triangle point (w = barycentric, three slots, the
+// fourth unused); a tissue-tissue pair is the triangle's point against a vertex
+// V of another part, w = (b0, b1, b2, -1): the weights sum to zero, so the
+// forces on the two sides are equal and opposite, and its tangent
+// k n n^T (x) w w^T couples the parts (Integrator::step adds those blocks to
+// its pattern). The active set is frozen for the step (the
 // caller passes the contacts that push at its start): a clamp at g = 0 inside
 // the Newton solve toggled contacts between iterations and cost ~12
 // factorisations a step, and a contact that separates within the step pulls
@@ -59,15 +69,20 @@ struct StepReport {
 // so a stiff contact stays stable at the frame step (a lagged one chatters
 // once stiffness exceeds the wall's local stiffness: docs/contact.md).
 struct ContactSpring {
-  std::array<int, 3> nodes{-1, -1, -1};
-  std::array<double, 3> weights{0.0, 0.0, 0.0};
+  static constexpr int kMaxNodes = 4;
+  std::array<int, kMaxNodes> nodes{-1, -1, -1, -1};
+  std::array<double, kMaxNodes> weights{0.0, 0.0, 0.0, 0.0};
   Vec3 normal_W = Vec3::UnitZ();  // unit; the direction the tissue is pushed is -normal_W
   double offset = 0.0;            // m
   double stiffness = 0.0;         // N/m
-  double gap(const Points3& x) const {
-    return normal_W.dot(weights[0] * x.col(nodes[0]) + weights[1] * x.col(nodes[1]) + weights[2] * x.col(nodes[2])) +
-           offset;
+  // sum_j w_j x_j over the used slots (m): the contact point for a tool contact.
+  Vec3 point(const Points3& x) const {
+    Vec3 p = Vec3::Zero();
+    for (int j = 0; j < kMaxNodes; ++j)
+      if (weights[j] != 0.0) p += weights[j] * x.col(nodes[j]);
+    return p;
   }
+  double gap(const Points3& x) const { return normal_W.dot(point(x)) + offset; }
   double force(const Points3& x) const { return stiffness * gap(x); }  // N, along -normal_W on the tissue
 };
 
@@ -83,6 +98,9 @@ class Integrator {
 
   // `contacts` join the backward-Euler residual and its tangent (fast implicit
   // takes the Newton path on steps with contacts: its rest matrix has none).
+  // Blocks a contact couples that the model's elements do not (a vertex with
+  // another part's triangle) are added to the matrix pattern; the pattern and
+  // its analysis are kept while later steps couple no pair it lacks.
   // @throws InputError on a contact node out of range or a bad stiffness/weight.
   StepReport step(const MassSpringModel& model, MassSpringState& state, double dt,
                   std::span<const ContactSpring> contacts = {});

@@ -10,6 +10,8 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
+#include <utility>
 #include <vector>
 
 namespace sutura::tissue::detail {
@@ -24,6 +26,12 @@ class SystemMatrix {
   // the storage already held, so a rebuild no larger than the last touches no
   // fresh pages (~5 us each on this machine).
   void reset(const MassSpringModel& model);
+  // The same with the blocks (a, b) and (b, a) of every pair in `extra` added
+  // to the pattern: couplings the model's elements do not make (the
+  // integrator's tissue-tissue contact springs). Pairs with a pinned node are
+  // left out, as for the model's own. `extra` must not alias extraBlocks().
+  // @pre every pair in range, first < second, sorted and unique.
+  void reset(const MassSpringModel& model, std::span<const std::pair<int, int>> extra);
 
   // A = mass_scale M + damping_scale C(x) + stiffness_scale K(x); rows and
   // columns of pinned nodes are identity. K is the PSD tangent of
@@ -40,6 +48,15 @@ class SystemMatrix {
   // For terms assembled outside the model (the integrator's contact springs);
   // callers write only entries already in the pattern.
   Eigen::SparseMatrix<double>& mutableMatrix() { return A_; }
+  // block(r, c) added to A(3a + r, 3b + c).
+  // @throws std::logic_error if (a, b) is not in the pattern (an insertion
+  // would move every later value away from its element's slot).
+  void addBlock(int a, int b, const Mat3& block);
+  bool hasBlock(int a, int b) const { return slot(a, b) >= 0; }
+  // Whether the model's own elements (not extraBlocks()) put (a, b) in the pattern.
+  bool inModelPattern(int a, int b) const;
+  // The pairs the last reset added to the model's pattern.
+  const std::vector<std::pair<int, int>>& extraBlocks() const { return extra_; }
 
  private:
   friend class BlockLdlt;
@@ -60,6 +77,7 @@ class SystemMatrix {
   std::vector<std::array<BlockSlot, 16>> bending_;  // (p, q) at 4 p + q
   std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q, -1 for an unused node
   std::vector<std::uint8_t> pinned_;
+  std::vector<std::pair<int, int>> extra_;  // sorted, first < second
   std::vector<int> count_, rows_, fill_;  // pattern scratch, kept for the next reset
 };
 
