@@ -171,6 +171,38 @@ TEST(TissueContactScene, PressedBlocksStopAtThePenaltyDepthAndBalance) {
   EXPECT_EQ(world.takeEvents().size(), 0u);
 }
 
+// The same press on the LR and hybrid bodies: the pairs' vertices count as
+// loads (the region forms around them), the 4-node springs map onto the region
+// system, and the balance holds to round-off there too.
+TEST(TissueContactScene, OnLocalizedBodiesTheBlocksStopAndBalanceToo) {
+  const TwoBoxes boxes = writeTwoBoxes();
+  const double load = kLoadEach * static_cast<double>(boxes.upper_bottom.size());
+  const double penalty_depth = load / kStiffness;
+  for (const std::string model : {"lr", "hybrid"}) {
+    SCOPED_TRACE(model);
+    std::string json = sceneJson(boxes, R"(, "tissue_contact": {"stiffness": )" + std::to_string(kStiffness) +
+                                             R"(, "margin": 0.0002})");
+    json.replace(json.find(R"("pins")"), 0, R"("model": ")" + model + R"(", )");
+    World world = World::fromSceneJson(json);
+    double worst_overlap = 0.0, worst_defect = 0.0;
+    for (int k = 0; k < 600; ++k) {
+      ASSERT_TRUE(world.step()) << "step " << k;
+      const TissueContactReadout c = world.tissueContact();
+      if (c.normal_force > 0.0) worst_defect = std::max(worst_defect, (c.on_vertices_W + c.on_triangles_W).norm() / c.normal_force);
+      worst_overlap = std::max(worst_overlap, worstOverlap(world, boxes));
+    }
+    const TissueContactReadout r = world.tissueContact();
+    std::printf("%s: pushing %d, max depth %.3e m, overlap %.3e m, normal %.6e N, worst net %.2e of the contact force, "
+                "%zu vertices simulated\n",
+                model.c_str(), r.pushing, r.max_depth, worst_overlap, r.normal_force, worst_defect,
+                world.regionVertices().size());
+    EXPECT_GT(r.pushing, 10);
+    EXPECT_LT(worst_overlap, penalty_depth);
+    EXPECT_GT(r.normal_force, 0.1 * load);
+    EXPECT_LT(worst_defect, 1e-12);
+  }
+}
+
 TEST(TissueContactScene, BadInputNamesTheField) {
   const TwoBoxes boxes = writeTwoBoxes();
   auto errorAt = [&](const std::string& block, const std::string& model = "") {
