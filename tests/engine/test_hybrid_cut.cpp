@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -267,6 +268,26 @@ TEST(HybridCut, LipsStayOpenOnceTheirRegionIsReleased) {
     EXPECT_GT(open_gap, 1e-4);
     EXPECT_TRUE(released);
     EXPECT_GE(gap, 0.8 * open_gap);
+  }
+}
+
+// Random blade paths (fixed seeds: depth, position and drift along the vessel)
+// through the hybrid and LR bodies: every invariant after every edit, never NaN,
+// never a halt (stepAndCheck).
+TEST(HybridCut, RandomBladePathsKeepEveryInvariant) {
+  for (int seed = 1; seed <= 3; ++seed) {
+    std::mt19937_64 rng(static_cast<std::uint64_t>(seed));
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    const double z0 = 6e-3 + 8e-3 * u(rng), dz = (u(rng) - 0.5) * 2e-3;
+    const double depth = 1e-3 + 6e-3 * u(rng);
+    for (const std::string model : {"hybrid", "lr"}) {
+      SCOPED_TRACE("seed " + std::to_string(seed) + ", " + model);
+      World world = World::fromSceneJson(
+          hybridCutScene(model, {{0.0, 5.6e-3, z0}, {0.25, 5.6e-3 - depth, z0 + dz}}, 0.28, 0.03, 0.01, 1.02));
+      CutTrace run;
+      stepAndCheck(world, 280, run, world.totalMass(), world.renderData().triangles->size());
+      EXPECT_FALSE(world.halted());
+    }
   }
 }
 
