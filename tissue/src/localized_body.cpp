@@ -641,7 +641,9 @@ struct LocalizedBody::Impl {
       if (kind == LocalizedKind::kHybrid) line.binding[copy] = line.binding[original];
     }
     for (int u : edit.snapped) {
-      anchor.col(u) = surface.rest_positions.col(u);
+      // LR: a snapped vertex sits on the cut now (the edit moved it with its
+      // material point); it stays simulated until settled, then is re-anchored.
+      anchor.col(u) = X.col(u);
       if (kind == LocalizedKind::kHybrid) line.binding[u] = bindToCenterline(line, surface.rest_positions.col(u));
     }
     if (kind == LocalizedKind::kHybrid && edit.component_count > 1) {
