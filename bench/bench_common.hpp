@@ -10,6 +10,7 @@
 
 #include "softbody_baseline.hpp"
 
+#include <sutura/engine/scene.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/mass_spring.hpp>
 
@@ -19,12 +20,42 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace sutura::bench {
 
 // Table 1's LF vertex: mid-span, ring 28 of the default vessel.
 inline constexpr int kLoadVertex = 570;
+
+// The default vessel, both ends clamped, under Table 1's step load from t = 0:
+// LF (`local`) on kLoadVertex along its inward normal, GF on 10 vertices drawn
+// with seed 1 along -y; 1 ms frames.
+inline SceneDef sceneFor(const std::string& name, ModelKind model, bool local, double force, tissue::IntegratorKind kind,
+                         const tissue::CenterlineDef& centerline, const tissue::LocalizationDef& localization) {
+  SceneDef s;
+  s.name = name;
+  s.tissue.model = model;
+  s.tissue.integrator.kind = kind;
+  s.tissue.integrator.chord_iterations = 1;
+  s.tissue.pins.push_back(PinDef{});
+  s.tissue.centerline = centerline;
+  s.tissue.localization = localization;
+  LoadDef load;
+  if (local) {
+    load.target = LoadDef::Target::kVertexNormal;
+    load.vertex = kLoadVertex;
+  } else {
+    load.target = LoadDef::Target::kRandomVertices;
+    load.count = 10;
+    load.seed = 1;
+    load.direction = Vec3(0, -1, 0);
+  }
+  load.force = force;
+  s.loads.push_back(load);
+  s.time_step = 1e-3;
+  return s;
+}
 
 // Per-frame order statistics, µs. The median is the upper one for an even count
 // (not softbody_baseline.hpp's summarise, which averages the middle two), kept as

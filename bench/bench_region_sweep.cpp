@@ -85,25 +85,6 @@ std::vector<Setting> settings() {
   return out;
 }
 
-SceneDef sceneFor(ModelKind model, double force, tissue::IntegratorKind kind, const tissue::CenterlineDef& centerline,
-                  const tissue::LocalizationDef& localization) {
-  SceneDef s;
-  s.name = "region_sweep";
-  s.tissue.model = model;
-  s.tissue.integrator.kind = kind;
-  s.tissue.integrator.chord_iterations = 1;
-  s.tissue.pins.push_back(PinDef{});
-  s.tissue.centerline = centerline;
-  s.tissue.localization = localization;
-  LoadDef load;
-  load.target = LoadDef::Target::kVertexNormal;
-  load.vertex = kLoadVertex;
-  load.force = force;
-  s.loads.push_back(load);
-  s.time_step = 1e-3;
-  return s;
-}
-
 struct Run {
   bool halted = false;
   tissue::IntegratorKind integrator = tissue::IntegratorKind::kFastImplicit;
@@ -223,7 +204,7 @@ int main(int argc, char** argv) {
       tissue::LocalizationDef every;
       every.simulate_all = true;
       const bench::LocalizedStatic all = bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, every);
-      const Run all_run = runWorld(sceneFor(model, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, every), loads, 50);
+      const Run all_run = runWorld(bench::sceneFor("region_sweep", model, true, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, every), loads, 50);
       for (int s = 0; s < static_cast<int>(sweep.size()); ++s) {
         Case c;
         c.model = model;
@@ -254,14 +235,14 @@ int main(int argc, char** argv) {
       if (run == 0) {
         // Table 1's rule: the first integrator whose run settles within 1% of the model's own static solution.
         for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
-          r = runWorld(sceneFor(c.model, c.force, kind, cal.fitted, ldef), loads, frames);
+          r = runWorld(bench::sceneFor("region_sweep", c.model, true, c.force, kind, cal.fitted, ldef), loads, frames);
           c.settle = r.halted ? -1 : bench::framesToSettle(r.deflection, c.own_static);
           if (c.settle > 0 && c.settle <= kSelectionFrames) break;
         }
         c.first = r;
         if (c.have_50ms && r.deflection.size() >= 50) c.error_50ms = r.deflection[49] / c.all_50ms - 1.0;
       } else {
-        r = runWorld(sceneFor(c.model, c.force, c.first.integrator, cal.fitted, ldef), loads, frames);
+        r = runWorld(bench::sceneFor("region_sweep", c.model, true, c.force, c.first.integrator, cal.fitted, ldef), loads, frames);
         if (r.rebuild_frames != c.first.rebuild_frames || r.halted != c.first.halted) {
           std::fprintf(stderr, "warning: %s %s run %d: %d rebuild frames against %d in the first run\n", name(c.model),
                        sweep[c.setting].label.c_str(), run, r.rebuild_frames, c.first.rebuild_frames);

@@ -67,32 +67,6 @@ tissue::LocalizationDef everyVertex() {
   return d;
 }
 
-SceneDef sceneFor(ModelKind model, bool local, double force, tissue::IntegratorKind kind,
-                  const tissue::CenterlineDef& centerline, const tissue::LocalizationDef& localization) {
-  SceneDef s;
-  s.name = "table1";
-  s.tissue.model = model;
-  s.tissue.integrator.kind = kind;
-  s.tissue.integrator.chord_iterations = 1;
-  s.tissue.pins.push_back(PinDef{});
-  s.tissue.centerline = centerline;
-  s.tissue.localization = localization;
-  LoadDef load;
-  if (local) {
-    load.target = LoadDef::Target::kVertexNormal;
-    load.vertex = kLoadVertex;
-  } else {
-    load.target = LoadDef::Target::kRandomVertices;
-    load.count = 10;
-    load.seed = 1;
-    load.direction = Vec3(0, -1, 0);
-  }
-  load.force = force;
-  s.loads.push_back(load);
-  s.time_step = 1e-3;
-  return s;
-}
-
 bench::NodeLoads nodeLoads(const tissue::TriangleMesh& mesh, const std::vector<std::uint8_t>& pinned, bool local,
                            double force) {
   return local ? bench::pointLoad(mesh, kLoadVertex, force) : bench::groupLoad(pinned, 10, 1, force, Vec3(0, -1, 0));
@@ -256,7 +230,7 @@ int main(int argc, char** argv) {
             reference->all = bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, everyVertex());
             if (frames >= 50) {
               reference->all_run = runWorld(
-                  sceneFor(model, local, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, everyVertex()), loads, 50);
+                  bench::sceneFor("table1", model, local, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, everyVertex()), loads, 50);
             }
             reference->ready = true;
           }
@@ -283,7 +257,7 @@ int main(int argc, char** argv) {
         int settle = -1;
         for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
           used = kind;
-          run = runWorld(sceneFor(model, local, F, kind, cal.fitted, variant.localization), loads, frames);
+          run = runWorld(bench::sceneFor("table1", model, local, F, kind, cal.fitted, variant.localization), loads, frames);
           settle = run.halted ? -1 : bench::framesToSettle(run.deflection, own_static);
           if (settle > 0) break;
         }

@@ -4,16 +4,15 @@
 // lower box's top face.
 #include <sutura/engine/world.hpp>
 
+#include "support/box_surface.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
-#include <functional>
-#include <map>
 #include <string>
-#include <tuple>
 #include <vector>
 
 namespace sutura {
@@ -23,69 +22,46 @@ constexpr double kHalf = 1e-3;   // m, half extent of each box
 constexpr double kGap = 0.08e-3;  // m, between the boxes at rest
 constexpr int kDiv = 4;           // quads per box edge
 
-struct Box {
-  std::vector<Vec3> points;
-  std::vector<Triangle> triangles;
-  std::vector<int> top_interior, bottom_interior;  // vertices inside the top and bottom faces
-};
-
-// A closed box surface, counter-clockwise from outside, vertices shared along edges.
-Box boxSurface(const Vec3& c, int offset) {
-  Box s;
-  std::map<std::tuple<int, int, int>, int> index;
-  auto vertex = [&](int i, int j, int k) {
-    auto [it, fresh] = index.try_emplace({i, j, k}, offset + static_cast<int>(s.points.size()));
-    if (fresh) {
-      s.points.push_back(c + kHalf * Vec3(2.0 * i / kDiv - 1, 2.0 * j / kDiv - 1, 2.0 * k / kDiv - 1));
-      const bool inside = i > 0 && i < kDiv && j > 0 && j < kDiv;
-      if (inside && k == kDiv) s.top_interior.push_back(it->second);
-      if (inside && k == 0) s.bottom_interior.push_back(it->second);
-    }
-    return it->second;
-  };
-  for (int axis = 0; axis < 3; ++axis)
-    for (int end : {0, kDiv}) {
-      const Vec3 outward = (end == 0 ? -1.0 : 1.0) * Vec3::Unit(axis);
-      for (int a = 0; a < kDiv; ++a)
-        for (int b = 0; b < kDiv; ++b) {
-          auto at = [&](int u, int v) {
-            int ijk[3];
-            ijk[axis] = end;
-            ijk[(axis + 1) % 3] = u;
-            ijk[(axis + 2) % 3] = v;
-            return vertex(ijk[0], ijk[1], ijk[2]);
-          };
-          const int q[4] = {at(a, b), at(a + 1, b), at(a + 1, b + 1), at(a, b + 1)};
-          for (Triangle t : {Triangle{q[0], q[1], q[2]}, Triangle{q[0], q[2], q[3]}}) {
-            const Vec3 n = (s.points[t[1] - offset] - s.points[t[0] - offset]).cross(s.points[t[2] - offset] - s.points[t[0] - offset]);
-            if (n.dot(outward) < 0) std::swap(t[1], t[2]);
-            s.triangles.push_back(t);
-          }
-        }
-    }
-  return s;
-}
-
 struct TwoBoxes {
   std::string obj_path;
   int lower_count = 0;
   std::vector<int> lower_top, upper_bottom;  // the facing faces' inner vertices, in matching order
 };
 
+// The vertices strictly inside the face z = `z` of a box (of `count` vertices
+// numbered from `offset`), ordered by (x, y) so two facing faces pair up.
+std::vector<int> faceInterior(const Points3& x, int offset, double z) {
+  std::vector<int> out;
+  const double edge = kHalf - 1e-9 * kHalf;
+  for (int i = 0; i < x.cols(); ++i) {
+    const Vec3 p = x.col(i);
+    if (std::abs(p.z() - z) < 1e-9 * kHalf && std::abs(p.x()) < edge && std::abs(p.y()) < edge) out.push_back(i);
+  }
+  std::sort(out.begin(), out.end(), [&](int a, int b) {
+    return std::make_pair(x(0, a), x(1, a)) < std::make_pair(x(0, b), x(1, b));
+  });
+  for (int& v : out) v += offset;
+  return out;
+}
+
 TwoBoxes writeTwoBoxes() {
-  const Box lower = boxSurface(Vec3::Zero(), 0);
-  const Box upper = boxSurface(Vec3(0, 0, 2 * kHalf + kGap), static_cast<int>(lower.points.size()));
+  const Vec3 h = Vec3::Constant(kHalf);
+  const test::BoxSurface lower = test::boxSurface(Vec3::Zero(), h, kDiv);
+  const test::BoxSurface upper = test::boxSurface(Vec3(0, 0, 2 * kHalf + kGap), h, kDiv);
   TwoBoxes out;
   out.obj_path = std::string(SUTURA_BINARY_DIR) + "/tissue_contact_two_boxes.obj";
-  out.lower_count = static_cast<int>(lower.points.size());
-  out.lower_top = lower.top_interior;
-  out.upper_bottom = upper.bottom_interior;
+  out.lower_count = static_cast<int>(lower.x.cols());
+  out.lower_top = faceInterior(lower.x, 0, kHalf);
+  out.upper_bottom = faceInterior(upper.x, out.lower_count, kHalf + kGap);
   std::ofstream f(out.obj_path);
   f.precision(17);
-  for (const Box* b : {&lower, &upper})
-    for (const Vec3& p : b->points) f << "v " << p.x() << ' ' << p.y() << ' ' << p.z() << '\n';
-  for (const Box* b : {&lower, &upper})
-    for (const Triangle& t : b->triangles) f << "f " << t[0] + 1 << ' ' << t[1] + 1 << ' ' << t[2] + 1 << '\n';
+  for (const test::BoxSurface* b : {&lower, &upper})
+    for (Eigen::Index i = 0; i < b->x.cols(); ++i) f << "v " << b->x(0, i) << ' ' << b->x(1, i) << ' ' << b->x(2, i) << '\n';
+  int offset = 0;
+  for (const test::BoxSurface* b : {&lower, &upper}) {
+    for (const Triangle& t : b->triangles) f << "f " << t[0] + offset + 1 << ' ' << t[1] + offset + 1 << ' ' << t[2] + offset + 1 << '\n';
+    offset += static_cast<int>(b->x.cols());
+  }
   return out;
 }
 
