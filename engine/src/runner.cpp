@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <string>
 
 namespace sutura {
 
@@ -51,13 +52,17 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
   if (scene.outputs.trace) {
     trace = std::fopen(summary.trace_path.c_str(), "w");
     if (!trace) throw InputError(summary.trace_path, "cannot open for writing");
-    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s%s%s,wall_step_us\n",
+    std::string clamp_columns;
+    for (std::size_t c = 0; c < world.clamps().size(); ++c)
+      clamp_columns += ",clamp" + std::to_string(c) + "_travel_m,clamp" + std::to_string(c) + "_force_N";
+    std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s%s%s%s,wall_step_us\n",
                  tools ? ",tool_force_x_N,tool_force_y_N,tool_force_z_N,tool_torque_x_Nm,tool_torque_y_Nm,tool_torque_z_Nm"
                        : "",
                  suture ? ",feedback_x_N,feedback_y_N,feedback_z_N,tip_tension_N,thread_tension_N,punctures" : "",
                  cutting ? ",tool_elastic_x_N,tool_elastic_y_N,tool_elastic_z_N,tool_friction_x_N,tool_friction_y_N,"
                            "tool_friction_z_N,surface_tension_N,cut_phase,components"
-                         : "");
+                         : "",
+                 clamp_columns.c_str());
   }
 
   // Round, not truncate: duration / time_step is rarely an exact binary fraction.
@@ -130,6 +135,7 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
         std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%s,%d", el.x(), el.y(), el.z(), fr.x(), fr.y(),
                      fr.z(), c.surface_tension, tissue::toString(c.phase), c.components);
       }
+      for (const ClampReadout& c : world.clamps()) std::fprintf(trace, ",%.17g,%.17g", c.travel, c.tissue_force);
       std::fprintf(trace, ",%.3f\n", profile.total_us);
     }
     const auto now = std::chrono::steady_clock::now();

@@ -200,6 +200,28 @@ void checkVessel(const tissue::VesselDef& vessel, const FieldPath& where) {
   }
 }
 
+// A sliding clamp moves rigidly pinned vertices between steps; the LR and hybrid
+// bodies hold their pins at fixed positions and a cut renumbers vertices, so both
+// are refused rather than silently ignoring the clamp.
+void checkSlide(const SceneDef& scene, std::size_t index, const FieldPath& where) {
+  const PinDef& pin = scene.tissue.pins[index];
+  const FieldPath at = where.field("slide");
+  tissue::validate(*pin.slide, at.str());
+  if (pin.stiffness)
+    throw InputError(at.str(), "a sliding clamp holds its vertices rigidly; remove \"stiffness\" (soft pins cannot slide)");
+  if (scene.tissue.model != ModelKind::kSurface)
+    throw InputError(at.str(), "sliding clamps are supported on the \"surface\" tissue model only, not \"" +
+                                   std::string(toString(scene.tissue.model)) + "\"");
+  if (scene.cutting) throw InputError(at.str(), "sliding clamps and cutting in one scene are not supported yet");
+  // The solve moves a pinned node at its velocity only in backward Euler's single
+  // substep (tissue/clamp.hpp); elsewhere the clamp's nodes would lag it.
+  const tissue::IntegratorDef& integrator = scene.tissue.integrator;
+  if (integrator.kind == tissue::IntegratorKind::kSymplecticEuler || integrator.substeps != 1)
+    throw InputError(at.str(), "sliding clamps need an implicit integrator with \"substeps\": 1 (got " +
+                                   std::string(tissue::toString(integrator.kind)) + ", " + std::to_string(integrator.substeps) +
+                                   " substeps)");
+}
+
 void checkPin(const PinDef& pin, const FieldPath& where) {
   if (pin.stiffness) {
     const double k = *pin.stiffness;
@@ -372,6 +394,7 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
   const FieldPath pins = tissue.field("pins");
   for (std::size_t i = 0; i < scene.tissue.pins.size(); ++i) {
     checkPin(scene.tissue.pins[i], pins.index(i));
+    if (scene.tissue.pins[i].slide) checkSlide(scene, i, pins.index(i));
     if (!scene.tissue.pins[i].stiffness) continue;
     const std::string at = pins.index(i).field("stiffness").str();
     // The LR and hybrid bodies build their own sub-models, which carry no supports.
@@ -687,18 +710,30 @@ void readIntegrator(const json& j, const std::string& where, tissue::IntegratorD
 
 PinDef readPin(const json& j, const std::string& where) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"kind", "end_extent", "vertices", "box_min", "box_max", "stiffness"});
+  Reader::checkKeys(j, where, {"kind", "end_extent", "vertices", "box_min", "box_max", "stiffness", "slide"});
   PinDef pin;
   optional(j, where, "kind", pin.kind,
            [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kPinKindNames); });
   optional(j, where, "stiffness", pin.stiffness, numberIn("N/m"));
+  if (const json* slide = Reader::find(j, "slide")) {
+    const std::string at = where + "/slide";
+    Reader::requireObject(*slide, at);
+    Reader::checkKeys(*slide, at, {"axis", "mass", "damping", "stiffness", "friction"});
+    tissue::SlidingClampDef d;
+    optional(*slide, at, "axis", d.axis, vec3In(""));
+    optional(*slide, at, "mass", d.mass, numberIn("kg"));
+    optional(*slide, at, "damping", d.damping, numberIn("N s/m"));
+    optional(*slide, at, "stiffness", d.stiffness, numberIn("N/m"));
+    optional(*slide, at, "friction", d.friction, numberIn("N"));
+    pin.slide = d;
+  }
   switch (pin.kind) {
     case PinDef::Kind::kEnds:
-      Reader::checkKindKeys(j, where, {"kind", "end_extent", "stiffness"}, "an \"ends\" pin");
+      Reader::checkKindKeys(j, where, {"kind", "end_extent", "stiffness", "slide"}, "an \"ends\" pin");
       optional(j, where, "end_extent", pin.end_extent, numberIn("m"));
       break;
     case PinDef::Kind::kVertices: {
-      Reader::checkKindKeys(j, where, {"kind", "vertices", "stiffness"}, "a \"vertices\" pin");
+      Reader::checkKindKeys(j, where, {"kind", "vertices", "stiffness", "slide"}, "a \"vertices\" pin");
       const json* vertices = Reader::find(j, "vertices");
       if (!vertices) throw InputError(where + "/vertices", "missing required field \"vertices\" of a \"vertices\" pin");
       if (!vertices->is_array())
@@ -709,7 +744,7 @@ PinDef readPin(const json& j, const std::string& where) {
       break;
     }
     case PinDef::Kind::kBox:
-      Reader::checkKindKeys(j, where, {"kind", "box_min", "box_max", "stiffness"}, "a \"box\" pin");
+      Reader::checkKindKeys(j, where, {"kind", "box_min", "box_max", "stiffness", "slide"}, "a \"box\" pin");
       // A box with a defaulted corner at the origin is almost surely a mistake.
       for (const char* corner : {"box_min", "box_max"}) {
         if (!Reader::find(j, corner))

@@ -59,7 +59,9 @@ bool World::step(double dt) {
     w.profile.stages.push_back({"tissue_contact", microsecondsSince(stage_start)});
   }
   stage_start = Clock::now();
+  if (!w.clamps.empty()) w.beginClamps(dt);
   const tissue::StepReport report = w.solve(dt);
+  if (!w.clamps.empty()) w.endClamps(report.stable);
   if (w.tissue_contact) w.tissue_contact->finish(w, report.stable);  // takes its springs back out
   if (report.stable) w.readContactForces();
   w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
@@ -73,6 +75,7 @@ bool World::step(double dt) {
     w.cutting->finish(w);
     w.profile.stages.push_back({"cut", microsecondsSince(stage_start)});
   }
+
 
   const double t_end = w.state.time + (report.stable ? 0.0 : dt);
   if (!report.stable) {
@@ -129,15 +132,10 @@ ForceReadout World::forces() const {
   // nodes themselves (their drag vanishes: they do not move). This touches only
   // the springs at the pins, not a force pass over the whole wall, so a trainer
   // reading forces() every frame does not pay for the mesh.
-  const bool implicit_loads = w.tool_world && w.implicitContact();  // contact springs' forces are not in f_ext
   std::vector<int> pinned;
-  for (int i = 0; i < w.model.nodeCount(); ++i) {
-    if (!w.model.pinned[i]) continue;
-    pinned.push_back(i);
-    out.clamp_reaction_W -= w.state.f_ext.col(i) + w.model.mass[i] * w.model.gravity;
-    if (implicit_loads) out.clamp_reaction_W -= w.f_contact.col(i);
-  }
-  if (!pinned.empty()) out.clamp_reaction_W -= tissue::surfaceTension(w.model, w.state.x, w.state.v, pinned).force_W;
+  for (int i = 0; i < w.model.nodeCount(); ++i)
+    if (w.model.pinned[i]) pinned.push_back(i);
+  out.clamp_reaction_W = -w.pullOnPinned(pinned);
   // Soft pins: their supports' pull on the tissue is part of the clamp's reaction.
   out.clamp_reaction_W += tissue::supportReaction(w.model, w.state.x);
   return out;
@@ -151,6 +149,14 @@ double World::elasticEnergy() const {
 }
 double World::maxDisplacement() const {
   return (impl_->state.x - impl_->model.rest_positions).colwise().norm().maxCoeff();
+}
+std::vector<ClampReadout> World::clamps() const {
+  std::vector<ClampReadout> out;
+  for (std::size_t c = 0; c < impl_->clamps.size(); ++c) {
+    const tissue::SlidingClamp& k = impl_->clamps[c];
+    out.push_back({impl_->clamp_pin[c], k.def.axis, k.travel, k.speed, k.tissue_force});
+  }
+  return out;
 }
 CutReadout World::cutting() const { return impl_->cutting ? impl_->cutting->readout : CutReadout{}; }
 double World::totalMass() const { return impl_->model.totalMass(); }

@@ -5,20 +5,24 @@
 #include <sutura/engine/world.hpp>
 
 #include <sutura/collision/collision_world.hpp>
+#include <sutura/tissue/clamp.hpp>
 #include <sutura/tissue/contact_response.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tools/tool_world.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/surface_model.hpp>
+#include <sutura/tissue/surface_tension.hpp>
 
 #include "cutting_stage.hpp"
 #include "suture_stage.hpp"
 #include "tissue_contact_stage.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
 #include <random>
+#include <span>
 #include <string>
 
 namespace sutura {
@@ -349,6 +353,7 @@ struct World::Impl {
       buildLocalized();
     }
     buildTools();
+    buildClamps();
     if (scene.cutting) cutting.emplace(CuttingStage::make(*this));
     if (SutureStage::wanted(scene)) suture_stage.emplace(*this);
     if (scene.tissue_contact) tissue_contact.emplace(*this);
@@ -366,6 +371,82 @@ struct World::Impl {
     }
     for (const auto& [vertex, force] : user_loads) state.f_ext.col(vertex) += force;
     if (localized) localized->externalForces() = state.f_ext;
+  }
+
+  // Sliding clamps: each "slide" pin entry's vertices (rigidly pinned) ride one clamp.
+  std::vector<tissue::SlidingClamp> clamps;
+  std::vector<int> clamp_pin;  // index into scene.tissue.pins per clamp
+
+  void buildClamps() {
+    for (std::size_t e = 0; e < scene.tissue.pins.size(); ++e) {
+      const PinDef& pin = scene.tissue.pins[e];
+      if (!pin.slide) continue;
+      std::vector<int> nodes = pinVertices(pin, pointer("/tissue/pins", e), mesh);
+      if (nodes.empty()) throw InputError(pointer("/tissue/pins", e), "a sliding clamp selects no vertex");
+      for (int i : nodes) {
+        for (std::size_t c = 0; c < clamps.size(); ++c)
+          if (std::find(clamps[c].nodes.begin(), clamps[c].nodes.end(), i) != clamps[c].nodes.end())
+            throw InputError(pointer("/tissue/pins", e), "vertex " + std::to_string(i) + " is already held by the sliding clamp of " +
+                                                            pointer("/tissue/pins", clamp_pin[c]));
+      }
+      clamps.push_back(tissue::makeSlidingClamp(*pin.slide, std::move(nodes)));
+      clamp_pin.push_back(static_cast<int>(e));
+    }
+    readClampPulls();
+  }
+
+  // The force the tissue exerts on a set of pinned nodes (what holds them feels
+  // it; their reaction on the tissue is its negative): the springs that leave the
+  // set (those inside it cancel: surfaceTension's sum), the loads and weight on
+  // its nodes, and their tool contact forces when those are springs of the solve.
+  Vec3 pullOnPinned(std::span<const int> nodes) const {
+    Vec3 f = Vec3::Zero();
+    const bool implicit_loads = tool_world && implicitContact();  // contact springs' forces are not in f_ext
+    for (int i : nodes) {
+      f += state.f_ext.col(i) + model.mass[i] * model.gravity;
+      if (implicit_loads) f += f_contact.col(i);
+    }
+    if (!nodes.empty()) f += tissue::surfaceTension(model, state.x, state.v, nodes).force_W;
+    return f;
+  }
+
+  // Before the solve: each clamp takes its speed for the step from the tissue's
+  // pull at the end of the last one, and its nodes get that velocity. Backward
+  // Euler leaves a pinned node's velocity alone inside the solve (its increment is
+  // zero), so the free nodes are solved against the clamp's nodes where they will
+  // be at the end of the step, and their damping against the clamp's speed.
+  std::vector<tissue::SlidingClamp> clamps_before;
+  std::vector<Vec3> clamp_delta;
+  void beginClamps(double dt) {
+    clamps_before = clamps;
+    clamp_delta.resize(clamps.size());
+    for (std::size_t c = 0; c < clamps.size(); ++c) {
+      clamp_delta[c] = tissue::stepSlidingClamp(clamps[c], clamps[c].tissue_pull_W, dt);
+      for (int i : clamps[c].nodes) state.v.col(i) = clamps[c].speed * clamps[c].def.axis;
+    }
+  }
+  // After the solve (which zeroes pinned velocities and leaves pinned positions):
+  // the nodes are moved to where the solve had them, and the pull is read for the
+  // next step. A rolled-back step rolls the clamps back too.
+  void endClamps(bool stable) {
+    if (!stable) {
+      clamps = clamps_before;
+      return;
+    }
+    for (std::size_t c = 0; c < clamps.size(); ++c) {
+      tissue::SlidingClamp& k = clamps[c];
+      for (int i : k.nodes) {
+        state.x.col(i) += clamp_delta[c];
+        state.v.col(i) = k.speed * k.def.axis;
+      }
+    }
+    readClampPulls();
+  }
+  void readClampPulls() {
+    for (tissue::SlidingClamp& k : clamps) {
+      k.tissue_pull_W = pullOnPinned(k.nodes);
+      k.tissue_force = k.def.axis.dot(k.tissue_pull_W);
+    }
   }
 
   tissue::StepReport solve(double dt) {

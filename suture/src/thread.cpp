@@ -204,10 +204,15 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   // user's pull raises the tension at tension_rate: N/s, so the force does not depend
   // on dt. While sliding meets the needle's demand the tension holds (kinetic friction
   // equals the threshold). A slack needle span carries nothing.
+  // The needle span, like the spans between holes (below), keeps its tension within
+  // a band of slack one step's tissue motion can open: a hole drawn toward the needle
+  // by the pull itself (an end sliding in its clamp) must not drop the pull to zero
+  // for a step and saw the force.
   const double reach = overreach();
+  const double needle_band = m == 0 ? 0.0 : std::max(P[0].s * kTautFraction, kTautBandLinks * l);
   if (m == 0) st.pull = 0.0;
   else if (!slid && reach > 1e-12 * model.total_length) st.pull += model.tension_rate * in.dt;
-  else if (reach < -kTautFraction * P[0].s) st.pull = 0.0;
+  else if (reach < -needle_band) st.pull = 0.0;
   st.needle_overreach = std::max(0.0, reach);
 
   // --- Stage 4: placement. Taut spans straight, slack spans hanging, the free tail
@@ -235,7 +240,7 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
       // motion under the span's own tension opens in one step (its holes are solved
       // with the tensions as dead loads): dropping the tension for that step would
       // let the tissue spring back and the span alternate taut / slack every step.
-      const double band = c == 0 ? thread * kTautFraction : std::max(thread * kTautFraction, kTautBandLinks * l);
+      const double band = c == 0 ? needle_band : std::max(thread * kTautFraction, kTautBandLinks * l);
       if (sn.count == 0 || rho >= thread - band) {
         const double short_by = placeStraightSpan(st.x_W, sn.first, sn.count, A, B, sn.first_length, l, sn.last_length);
         st.max_constraint_error = std::max(st.max_constraint_error, short_by);

@@ -23,6 +23,9 @@ struct Sample {
   int punctures = 0, needle_punctures = 0, thread_punctures = 0;
   bool knot_seated = false;
   double gap = 0.0;  // m, along z between the bites on the two ends
+  double cap_gap = 0.0;  // m, along z between the centres of the facing caps
+  double travel_a = 0.0, travel_b = 0.0;  // m, the sliding clamps of ends A and B
+  int contact_pairs = 0;  // tissue-tissue pairs pushing this step
   Vec3 third_law = Vec3::Zero();  // thread on tissue + thread on needle
   double residual = 0.0;
 };
@@ -51,6 +54,7 @@ SceneRun runScene(double duration, const std::string& path = kScene) {
   const Points3& x0 = *world.renderData().positions;
   const int a0 = nearest(x0, Vec3(0, 1.5e-3, 7e-3)), a1 = nearest(x0, Vec3(0, -1.5e-3, 7e-3));
   const int b0 = nearest(x0, Vec3(0, 1.5e-3, 18e-3)), b1 = nearest(x0, Vec3(0, -1.5e-3, 18e-3));
+  const int cap_a = nearest(x0, Vec3(0, 0, 10e-3)), cap_b = nearest(x0, Vec3(0, 0, 15e-3));
   const auto steps = static_cast<int>(std::llround(duration / scene.time_step));
   for (int k = 0; k < steps; ++k) {
     EXPECT_TRUE(world.step()) << "halted at step " << k;
@@ -66,6 +70,13 @@ SceneRun runScene(double duration, const std::string& path = kScene) {
     s.knot_seated = r.knot_seated;
     const Points3& x = *world.renderData().positions;
     s.gap = 0.5 * (x(2, b0) + x(2, b1) - x(2, a0) - x(2, a1));
+    s.cap_gap = x(2, cap_b) - x(2, cap_a);
+    const std::vector<ClampReadout> clamps = world.clamps();
+    if (clamps.size() == 2) {
+      s.travel_a = clamps[0].travel;
+      s.travel_b = clamps[1].travel;
+    }
+    s.contact_pairs = world.tissueContact().pushing;
     s.third_law = r.thread_on_tissue_W + r.thread_on_needle_W;
     s.residual = r.tension_residual;
     run.samples.push_back(s);
@@ -158,23 +169,37 @@ TEST(SutureScene, SlidingPlateauAtTheSlidingThreshold) {
   EXPECT_NEAR(median(four), 4 * kSliding, 0.1 * 4 * kSliding);
 }
 
-// Fig 9, the end: once the knot is seated, pulling raises the force monotonically and
-// the ends' gap closes monotonically.
-TEST(SutureScene, FinalRiseIsMonotoneAsTheEndsClose) {
+// Fig 9, the end: the ends ride sliding clamps held by friction (0.25 N) that the
+// stitch's forces never overcome; once the knot is seated the pull draws end B along
+// its clamp until its cap touches A's (tissue-tissue contact), and the force rises
+// monotonically all the way, then keeps rising against the contact.
+TEST(SutureScene, FinalRiseIsMonotoneAsTheEndsCloseUntilTheyTouch) {
   const SceneRun& run = fullRun();
   std::size_t seat = 0;
   while (seat < run.samples.size() && !run.samples[seat].knot_seated) ++seat;
   ASSERT_LT(seat + 100, run.samples.size());
-  for (std::size_t i = seat + 2; i < run.samples.size(); ++i) {
-    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
+  for (std::size_t i = 0; i < seat; ++i) {
+    ASSERT_EQ(run.samples[i].travel_a, 0.0) << "t = " << run.samples[i].t;
+    ASSERT_EQ(run.samples[i].travel_b, 0.0) << "t = " << run.samples[i].t;
   }
-  // The gap closes in 10 ms windows; step to step the pull's 2 mN increments leave a
-  // ripple of a few 0.01 um, which the window spans.
-  for (std::size_t i = seat + 12; i < run.samples.size(); i += 10)
-    EXPECT_LT(run.samples[i].gap, run.samples[i - 10].gap) << "t = " << run.samples[i].t;
-  // The seating step itself is a transient (the knot's bearing replaces the grips).
-  EXPECT_GT(run.samples.back().feedback, run.samples[seat + 2].feedback + 0.1);
-  EXPECT_LT(run.samples.back().gap, run.samples[seat + 2].gap - 2e-6);
+  for (std::size_t i = seat + 2; i < run.samples.size(); ++i)
+    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
+  // The 5 mm gap between the caps closes and they touch, and stay touching.
+  std::size_t touch = seat;
+  while (touch < run.samples.size() && run.samples[touch].contact_pairs == 0) ++touch;
+  ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
+  EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
+  EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
+  for (std::size_t i = touch; i < run.samples.size(); ++i) {
+    EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
+    // Pressed together, not through each other: the contact's depth bound.
+    EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
+  }
+  const Sample& last = run.samples.back();
+  EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);  // the clamps' travel closed the gap
+  EXPECT_LT(last.gap, run.samples[seat].gap - 4.5e-3);
+  // After touching, the pull keeps rising against the contact.
+  EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.1);
 }
 
 // Newton's third law between thread and tissue: the massless thread's loads on the

@@ -5,6 +5,7 @@
 
 #include <sutura/collision/tissue_contact.hpp>
 #include <sutura/tissue/centerline.hpp>
+#include <sutura/tissue/clamp.hpp>
 #include <sutura/tissue/contact_response.hpp>
 #include <sutura/tissue/cutting.hpp>
 #include <sutura/tissue/integrator.hpp>
@@ -46,6 +47,10 @@ struct PinDef {
   // N/m per vertex, finite and > 0: each selected vertex is free but tied to its
   // rest position by a zero-length spring (tissue::SupportSet). Absent: rigid pin.
   std::optional<double> stiffness;
+  // A sliding clamp (tissue/clamp.hpp): the selected vertices stay rigidly pinned
+  // to one rigid clamp that can translate along `axis` under the tissue's pull.
+  // Each pin entry with "slide" is one clamp. Not with "stiffness".
+  std::optional<tissue::SlidingClampDef> slide;
 };
 
 struct TissueDef {

@@ -107,6 +107,16 @@ struct TissueContactReadout {
   double us = 0.0;                     // microseconds of the detection this step
 };
 
+// A sliding clamp (a pin entry with "slide"; tissue/clamp.hpp): where it is and
+// what the tissue pulls on it with, after the last step.
+struct ClampReadout {
+  int pin = 0;                 // index into /tissue/pins
+  Vec3 axis_W = Vec3::UnitZ();
+  double travel = 0.0;         // m, along the axis from where it started
+  double speed = 0.0;          // m/s
+  double tissue_force = 0.0;   // N, axial pull of the tissue on the clamp
+};
+
 class World {
  public:
   // @throws InputError naming the field (JSON pointer) or element at fault.
@@ -146,6 +156,7 @@ class World {
   const Profile& lastProfile() const;
   SutureReadout suture() const;
   TissueContactReadout tissueContact() const;
+  std::vector<ClampReadout> clamps() const;  // one per sliding clamp, in pin order
   CutReadout cutting() const;
   double totalMass() const;  // kg, of the tissue (cuts conserve it)
   RenderData renderData() const;
