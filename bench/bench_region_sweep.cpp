@@ -36,6 +36,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <time.h>
@@ -179,6 +180,52 @@ std::string fixed(double v, int digits) {
   return b;
 }
 
+// The Hybrid issue's sliding load: 20 mN along the inward (-x) direction on the
+// line of vertex k = 0 of the even rings, moving 20 mm along the axis at
+// 10 mm/s from z = 20 mm, shared linearly between the two nearest even rings
+// (tests/tissue/test_localized_body.cpp steps the same load for its energy
+// check). LocalizedBody is stepped directly, fast implicit, 1 ms frames.
+struct Sliding {
+  bench::FrameStats frames;
+  double change_max = 0.0;  // µs, largest frame that finished a region change (its swap)
+  int over_1ms = 0;         // frames over 1 ms
+  int rebuilds = 0;
+  double ordinary_de = 0.0, rebuild_de = 0.0;  // J, largest |ΔE| per frame from frame 200, by kind of frame
+};
+
+Sliding slidingLoad(const tissue::TriangleMesh& mesh, const tissue::MassSpringModel& surface,
+                    const tissue::CenterlineDef& centerline, const tissue::LocalizationDef& ldef) {
+  const tissue::VesselDef vessel;
+  tissue::IntegratorDef idef;
+  idef.kind = tissue::IntegratorKind::kFastImplicit;
+  tissue::LocalizedBody body(mesh, surface, tissue::LocalizedKind::kHybrid, centerline, ldef, idef);
+  const double speed = 10e-3, dt = 1e-3, spacing = vessel.length / (vessel.rings - 1), z0 = 20e-3;
+  Sliding out;
+  std::vector<double> us;
+  double last_energy = 0.0;
+  for (int f = 0; f < 2000; ++f) {
+    const double z = z0 + speed * (f + 1) * dt;
+    const int ring = static_cast<int>(std::floor(z / spacing));
+    const int a = ring - ring % 2, b = a + 2;
+    const double wa = 1.0 - (z / spacing - a) / 2.0;
+    body.externalForces().setZero();
+    body.externalForces().col(a * vessel.around) = Vec3(-0.02 * wa, 0, 0);
+    body.externalForces().col(b * vessel.around) = Vec3(-0.02 * (1 - wa), 0, 0);
+    const auto t0 = Clock::now();
+    if (!body.step(dt).stable) break;
+    us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+    const bool rebuilt = body.regionReport().rebuilt_this_step;
+    out.rebuilds += rebuilt;
+    out.over_1ms += us.back() > 1000.0;
+    if (rebuilt) out.change_max = std::max(out.change_max, us.back());
+    const double energy = body.elasticEnergy() + body.kineticEnergy();
+    if (f >= 200) (rebuilt ? out.rebuild_de : out.ordinary_de) = std::max(rebuilt ? out.rebuild_de : out.ordinary_de, std::abs(energy - last_energy));
+    last_energy = energy;
+  }
+  out.frames = bench::summariseFrames(us);
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -290,6 +337,37 @@ int main(int argc, char** argv) {
           << " | " << (c.outside < 0 ? std::string("- (none outside)") : fixed(100 * c.outside, 1) + "%") << " |\n";
   }
 
+  // The sliding load, under the default policy and fixed 5 mm regions.
+  std::ostringstream sliding;
+  sliding << "| region policy | median µs | p99 µs | max µs | max µs, frames finishing a region change | frames over 1 ms | region changes | largest ΔE per frame at a change / ordinary |\n"
+          << "|---|---|---|---|---|---|---|---|\n";
+  {
+    tissue::LocalizationDef five;
+    five.initial_radius = 5e-3;
+    five.growth_step = 0.0;
+    const std::pair<const char*, tissue::LocalizationDef> policies[] = {{"grow 4 to 16 mm (default)", tissue::LocalizationDef{}},
+                                                                        {"fixed 5 mm", five}};
+    for (const auto& [label, ldef] : policies) {
+      std::vector<double> median, p99, max, change_max, over;
+      Sliding first;
+      for (int run = 0; run < runs; ++run) {
+        const Sliding r = slidingLoad(mesh, surface, cal.fitted, ldef);
+        if (run == 0) first = r;
+        median.push_back(r.frames.median);
+        p99.push_back(r.frames.p99);
+        max.push_back(r.frames.max);
+        change_max.push_back(r.change_max);
+        over.push_back(r.over_1ms);
+      }
+      char ratio[64];
+      std::snprintf(ratio, sizeof ratio, "%.2e / %.2e J (%.2f)", first.rebuild_de, first.ordinary_de,
+                    first.ordinary_de > 0 ? first.rebuild_de / first.ordinary_de : 0.0);
+      sliding << "| " << label << " | " << fixed(medianOf(median), 0) << " | " << fixed(medianOf(p99), 0) << " | "
+              << fixed(medianOf(max), 0) << " | " << fixed(medianOf(change_max), 0) << " | " << fixed(medianOf(over), 0)
+              << " | " << first.rebuilds << " | " << ratio << " |\n";
+    }
+  }
+
   const double total_s = std::chrono::duration<double>(Clock::now() - t_start).count();
   std::ostringstream doc;
   doc << "# Region size: speed against accuracy, measured\n\n"
@@ -329,7 +407,17 @@ int main(int argc, char** argv) {
       << "- hybrid centerline calibrated once with the default policy (as Table 1): " << cal.fitted.node_count
       << " nodes, stretch " << cal.fitted.stretch_stiffness << " N/m, bending " << cal.fitted.bending_stiffness
       << " N/m, radial " << cal.fitted.radial_stiffness << " N/m.\n\n"
-      << table.str();
+      << table.str()
+      << "\n## Sliding load\n\n"
+      << "The Hybrid issue's sliding load: 20 mN along -x on the line of vertex 0 of the even rings, moving 20 mm "
+         "along the axis at 10 mm/s (2000 frames), shared linearly between the two nearest even rings; the hybrid "
+         "with fast implicit, LocalizedBody stepped directly (no World), the default region-change budget ("
+      << fixed(tissue::LocalizationDef{}.change_budget_us, 0)
+      << " µs of estimated work a frame). Timing columns: medians over " << runs
+      << " runs; region changes and energy from the first run. ΔE: the largest change of elastic plus kinetic energy "
+         "across one frame from frame 200 on, over the frames that finished a region change and over the others "
+         "(the load does work every frame), and their ratio.\n\n"
+      << sliding.str();
   std::ofstream(out_path) << doc.str();
   std::printf("%s", doc.str().c_str());
   return 0;

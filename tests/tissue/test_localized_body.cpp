@@ -283,6 +283,94 @@ TEST(LocalizedBody, ZeroGrowthStepKeepsTheRegionFixed) {
   EXPECT_LT(vertices, 120);
 }
 
+// A region change too large for one frame's budget is spread over frames: the
+// old system (here the centerline alone, carrying the loads) keeps stepping
+// while the new one is built and factored in slices. Its swap carries the state
+// over exactly: nothing moves at the swap, and the step after it is the step
+// of a body that made the same region at once from the same state (fast
+// implicit: the prepared rest factor is the one the step would have made).
+TEST(LocalizedBody, RegionChangeSpreadOverFramesCarriesTheStateExactly) {
+  const Vessel& v = vessel();
+  LocalizationDef fixed;
+  fixed.initial_radius = 5e-3;
+  fixed.growth_step = 0.0;
+  fixed.change_budget_us = 100.0;
+  IntegratorDef fast;
+  fast.kind = IntegratorKind::kFastImplicit;
+  const std::vector<int> loaded = gfVertices();
+  auto make = [&] {
+    LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
+    for (int i : loaded) body.externalForces().col(i) = Vec3(0, -0.05 / loaded.size(), 0);
+    return body;
+  };
+  LocalizedBody spread = make(), twin = make();
+  const double dt = 1e-3;
+  // The first frame starts the change and steps the centerline alone: the
+  // loads reach the wall through it.
+  ASSERT_TRUE(spread.step(dt).stable);
+  ASSERT_TRUE(twin.step(dt).stable);
+  EXPECT_TRUE(spread.regionChangePending());
+  EXPECT_FALSE(spread.regionReport().rebuilt_this_step);
+  EXPECT_TRUE(spread.regionVertices().empty());
+  EXPECT_GT((spread.positions() - v.surface.rest_positions).cwiseAbs().maxCoeff(), 0.0);
+  // Two more frames of slices, then the rest at once.
+  for (int f = 0; f < 2; ++f) {
+    ASSERT_TRUE(spread.step(dt).stable);
+    ASSERT_TRUE(twin.step(dt).stable);
+    ASSERT_TRUE(spread.regionChangePending()) << "frame " << f + 1;
+  }
+  EXPECT_EQ((spread.positions() - twin.positions()).cwiseAbs().maxCoeff(), 0.0);  // deterministic
+  const Points3 x = spread.positions(), u = spread.velocities(), p = spread.centerlinePositions();
+  spread.completeRegionChange(dt);
+  EXPECT_FALSE(spread.regionChangePending());
+  EXPECT_TRUE(spread.regionReport().rebuilt_this_step);
+  EXPECT_EQ(spread.regionReport().rebuild_frames, 4);
+  EXPECT_GT(spread.regionReport().vertices, 100);
+  EXPECT_EQ((spread.positions() - x).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((spread.velocities() - u).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((spread.centerlinePositions() - p).cwiseAbs().maxCoeff(), 0.0);
+  // The same region made at once from the same state.
+  twin.setRegion(spread.regionVertices());
+  EXPECT_EQ(twin.regionVertices(), spread.regionVertices());
+  for (int f = 0; f < 3; ++f) {
+    ASSERT_TRUE(spread.step(dt).stable);
+    ASSERT_TRUE(twin.step(dt).stable);
+    EXPECT_EQ((spread.positions() - twin.positions()).cwiseAbs().maxCoeff(), 0.0) << "frame " << f;
+    EXPECT_EQ((spread.velocities() - twin.velocities()).cwiseAbs().maxCoeff(), 0.0) << "frame " << f;
+  }
+  EXPECT_GT((spread.positions() - x).cwiseAbs().maxCoeff(), 0.0);
+}
+
+// A change within the budget is made in the frame that asks for it, as with an
+// unbounded budget (0): the same trajectory, bit for bit.
+TEST(LocalizedBody, RegionChangeWithinTheBudgetIsMadeInItsFrame) {
+  const Vessel& v = vessel();
+  LocalizationDef fixed;
+  fixed.initial_radius = 3e-3;
+  fixed.growth_step = 0.0;
+  LocalizationDef unbounded = fixed;
+  unbounded.change_budget_us = 0.0;
+  IntegratorDef fast;
+  fast.kind = IntegratorKind::kFastImplicit;
+  LocalizedBody a(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
+  LocalizedBody b(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, unbounded, fast);
+  a.externalForces().col(570) = b.externalForces().col(570) = Vec3(-0.02, 0, 0);
+  for (int f = 0; f < 20; ++f) {
+    ASSERT_TRUE(a.step(1e-3).stable);
+    ASSERT_TRUE(b.step(1e-3).stable);
+    if (f == 0) {
+      EXPECT_TRUE(a.regionReport().rebuilt_this_step);
+      EXPECT_EQ(a.regionReport().rebuild_frames, 1);
+    }
+    EXPECT_FALSE(a.regionChangePending());
+  }
+  EXPECT_EQ((a.positions() - b.positions()).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(a.regionReport().rebuilds, b.regionReport().rebuilds);
+  LocalizationDef bad = fixed;
+  bad.change_budget_us = -1.0;
+  EXPECT_THROW(LocalizedBody(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, bad, fast), InputError);
+}
+
 // Two separate vessel ends in one mesh (the suture scene's): the hybrid's
 // centerline is cut between them at construction, so a load on one end does not
 // move the other through a centerline spanning the gap.

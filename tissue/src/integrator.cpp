@@ -166,6 +166,12 @@ struct Integrator::Impl {
   // The step's contact couplings outside the model's pattern (contactCouplings),
   // and the set the pattern is widened by (a superset of recent ones).
   std::vector<std::pair<int, int>> couplings, widened;
+  // Integrator::prepare: where the preparation stands, and which factor it
+  // makes (the rest matrix for fast implicit without contacts, else the tangent).
+  enum class Preparation { kNone, kOrdered, kAnalysed, kFactoring, kReady };
+  Preparation preparation = Preparation::kNone;
+  bool preparing_rest = false;
+  double preparing_h = 0.0;
 
   // Makes the pattern hold the model's blocks and every coupling of the
   // step's contacts. A new pattern costs a reset and a symbolic analysis
@@ -204,6 +210,7 @@ struct Integrator::Impl {
     prefactored_h.reset();
     prefactored_analyzed = false;
     round_off_force = roundOffForce(model);
+    preparation = Preparation::kNone;
   }
 };
 
@@ -233,6 +240,73 @@ void Integrator::reset(const MassSpringModel& model) {
 }
 Integrator::Integrator(Integrator&&) noexcept = default;
 Integrator& Integrator::operator=(Integrator&&) noexcept = default;
+
+bool Integrator::prepare(const MassSpringModel& model, const MassSpringState& state, double dt,
+                         std::span<const ContactSpring> contacts, std::int64_t work) {
+  using Preparation = Impl::Preparation;
+  if (def_.kind == IntegratorKind::kSymplecticEuler) return true;
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
+  Impl& s = *impl_;
+  switch (s.preparation) {
+    case Preparation::kReady:
+      return true;
+    case Preparation::kNone: {
+      // The pattern (the step would start with the same fitPattern, so it then
+      // finds the pattern in place) and its ordering.
+      validateContacts(model, contacts);
+      s.fitPattern(model, contacts);
+      s.preparing_h = dt / def_.substeps;
+      s.preparing_rest = def_.kind == IntegratorKind::kFastImplicit && contacts.empty();
+      const bool analysed = s.preparing_rest ? s.prefactored_analyzed : s.ldlt_analyzed;
+      if (analysed) {
+        s.preparation = Preparation::kAnalysed;
+        return false;
+      }
+      (s.preparing_rest ? s.prefactored : s.ldlt).analyzeOrdering(s.system);
+      s.preparation = Preparation::kOrdered;
+      return false;
+    }
+    case Preparation::kOrdered: {
+      (s.preparing_rest ? s.prefactored : s.ldlt).analyzeSymbolic(s.system);
+      (s.preparing_rest ? s.prefactored_analyzed : s.ldlt_analyzed) = true;
+      s.preparation = Preparation::kAnalysed;
+      return false;
+    }
+    case Preparation::kAnalysed: {
+      const double h = s.preparing_h;
+      if (s.preparing_rest) {
+        s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
+        s.prefactored.beginFactorize();
+      } else {
+        // The point the step's first Newton iteration linearises at (dv = 0).
+        s.x_trial = state.x + h * state.v;
+        s.system.assemble(model, s.x_trial, 1.0, h, h * h);
+        addContactStiffness(model, contacts, h * h, s.system);
+        s.ldlt.beginFactorize();
+      }
+      s.preparation = Preparation::kFactoring;
+      return false;
+    }
+    case Preparation::kFactoring: {
+      detail::BlockLdlt& target = s.preparing_rest ? s.prefactored : s.ldlt;
+      const detail::BlockLdlt::Progress p = target.continueFactorize(s.system, std::max<std::int64_t>(1, work));
+      if (p == detail::BlockLdlt::Progress::kMore) return false;
+      // A failed factorisation is left to the step, which reports it as it
+      // would have (it refactors, since nothing is marked ready).
+      if (p == detail::BlockLdlt::Progress::kDone) {
+        if (s.preparing_rest) {
+          s.prefactored_h = s.preparing_h;
+        } else {
+          s.factorised = true;
+          s.last_rate = 0.0;
+        }
+      }
+      s.preparation = Preparation::kReady;
+      return true;
+    }
+  }
+  return true;
+}
 
 StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state, double dt,
                             std::span<const ContactSpring> contacts) {

@@ -57,6 +57,36 @@ double stiffnessProportionalDamping(const MassSpringModel& surface) {
   return 0.0;
 }
 
+// One region set's coupled system: the vertices it simulates, the sub-model
+// over them (region, boundary layer and, for the hybrid, the centerline), its
+// state and integrator. The body holds two: the one stepping, and the one a
+// region change builds and factors in slices while the other steps.
+struct RegionSystem {
+  std::vector<std::uint8_t> in_region;  // simulated: the region proper
+  std::vector<std::uint8_t> in_sub;     // in the solve: region plus its boundary layer
+  std::vector<int> region;              // sorted
+  MassSpringModel sub;
+  MassSpringState sub_state;
+  std::unique_ptr<Integrator> integrator;
+  std::vector<int> sub_vertex;  // sub node -> surface vertex (A then B), -1 for centerline
+  std::vector<int> sub_of;      // surface vertex -> sub node, -1 when not in the solve
+  int region_count = 0, boundary_count = 0, centerline_offset = 0;
+  std::vector<std::pair<int, int>> radial;  // (linear spring index, surface vertex)
+  std::vector<ContactSpring> sub_springs;   // this step's contact springs on sub-system nodes
+};
+
+// A region change spread over frames (LocalizationDef::change_budget_us):
+// the target is fixed when the change starts; the pending system is built,
+// analysed and factored in slices, then swapped in before a solve.
+struct RegionChange {
+  enum class Stage { kNone, kBuild, kPattern, kPrepare, kReady };
+  Stage stage = Stage::kNone;
+  std::vector<int> target;  // the region it makes (before held and re-shaping vertices join)
+  double wall_us = 0.0;     // wall time of its slices so far (reported, never used to decide)
+  int frames = 0;           // frames it has spent work in
+  int slices = 0;           // Integrator::prepare calls made
+};
+
 }  // namespace
 
 struct LocalizedBody::Impl {
@@ -74,10 +104,10 @@ struct LocalizedBody::Impl {
   Points3 P, PV;      // centerline nodes (with ghosts)
   std::vector<Eigen::Quaterniond> frames;
 
-  // Region and the coupled sub-system built for it.
-  std::vector<std::uint8_t> in_region;  // simulated: the region proper
-  std::vector<std::uint8_t> in_sub;     // in the solve: region plus its boundary layer
-  std::vector<int> region;
+  // The system stepping, and the one a region change prepares while it steps.
+  RegionSystem active, pending;
+  RegionChange change;
+  bool immediate = false;  // every change at once (static solves)
   double boundary_stiffness = 0.0;      // N/m, hybrid boundary tether
   bool forced = false;
   double radius = 0.0;
@@ -91,7 +121,6 @@ struct LocalizedBody::Impl {
   int quiet_checks = 0;                        // checks in a row they stayed put
   Points3 anchor;                              // LR: where a vertex sits when not simulated (rest until a cut)
   std::vector<int> contact_nodes;              // this step's contact-spring nodes: loads for the regions
-  std::vector<ContactSpring> sub_springs;      // the same springs on sub-system nodes
   std::vector<std::uint8_t> is_held;
   // Surface vertices that share a binding (segment and weight) share its blended
   // frame: on the vessel every ring is one group, so the rebuild from the
@@ -101,15 +130,8 @@ struct LocalizedBody::Impl {
   std::vector<Eigen::Quaterniond> group_frame;     // per group, refreshed in scatter()
   int frames_since_check = 0;
   RegionReport report;
-  bool dirty = true;
+  bool dirty = false;  // the system stepping is stale (a cut, a new hold, a prestretch): rebuild before the solve
 
-  MassSpringModel sub;
-  MassSpringState sub_state;
-  std::unique_ptr<Integrator> integrator;
-  std::vector<int> sub_vertex;     // sub node -> surface vertex (A then B), -1 for centerline
-  std::vector<int> sub_of;         // surface vertex -> sub node, -1 when not in the solve
-  int region_count = 0, boundary_count = 0, centerline_offset = 0;
-  std::vector<std::pair<int, int>> radial;  // (linear spring index, surface vertex)
 
   Impl(const TriangleMesh& m, const MassSpringModel& s, LocalizedKind k, const CenterlineDef& c,
        const LocalizationDef& l, const IntegratorDef& i)
@@ -121,12 +143,15 @@ struct LocalizedBody::Impl {
       throw InputError("localization", "radii must satisfy 0 < initial_radius <= max_radius, growth_step >= 0, "
                                        "boundary_fraction > 0, release_tolerance > 0, check_interval >= 1");
     }
+    if (!(ldef.change_budget_us >= 0) || !std::isfinite(ldef.change_budget_us)) {
+      throw InputError("localization.change_budget_us", "must be finite and >= 0, got " + std::to_string(ldef.change_budget_us));
+    }
     beta = stiffnessProportionalDamping(surface);
     X = surface.rest_positions;
     V = Points3::Zero(3, surface.nodeCount());
     F = Points3::Zero(3, surface.nodeCount());
-    in_region.assign(surface.nodeCount(), 0);
-    in_sub.assign(surface.nodeCount(), 0);
+    active.in_region.assign(surface.nodeCount(), 0);
+    active.in_sub.assign(surface.nodeCount(), 0);
     is_held.assign(surface.nodeCount(), 0);
     is_reshaping.assign(surface.nodeCount(), 0);
     anchor = surface.rest_positions;
@@ -151,11 +176,29 @@ struct LocalizedBody::Impl {
       centerlineFrames(line, P, frames);
       groupBindings();
     }
+    std::vector<int> all;
+    for (int v = 0; v < surface.nodeCount(); ++v) all.push_back(v);
     if (ldef.simulate_all) {
-      std::vector<int> all;
-      for (int v = 0; v < surface.nodeCount(); ++v) all.push_back(v);
       forced = true;
       rebuild(all);
+      return;
+    }
+    // First touch of fresh memory costs ~5 us a page on this machine: a large
+    // region's first factor (a few MB) paid several ms for it inside its frame,
+    // more than the arithmetic. So both systems' storage (pattern, ordering,
+    // symbolic factor) is touched once here, sized by the system of every
+    // vertex, which holds any region's; then the body starts with the system
+    // of no region (the hybrid: its centerline), without reporting a rebuild.
+    // (Symplectic Euler factors nothing, and refuses the massless centerline
+    // nodes of a system of every vertex.)
+    if (idef.kind == IntegratorKind::kSymplecticEuler) return;
+    for (RegionSystem* sys : {&pending, &active}) {
+      buildSystem(all, *sys);
+      sys->integrator = std::make_unique<Integrator>(sys->sub, idef);
+      for (int slice = 0; slice < 2; ++slice) sys->integrator->prepare(sys->sub, sys->sub_state, 1e-3, {}, 1);
+      buildSystem({}, *sys);
+      gather(*sys);
+      sys->integrator->reset(sys->sub);
     }
   }
 
@@ -210,8 +253,8 @@ struct LocalizedBody::Impl {
 
   // The springs on sub-system nodes; a node outside the solve is fixed this
   // step, so its term moves into the gap's offset.
-  void mapSprings(std::span<const ContactSpring> springs) {
-    sub_springs.clear();
+  void mapSprings(std::span<const ContactSpring> springs, RegionSystem& sys) const {
+    sys.sub_springs.clear();
     for (const ContactSpring& s : springs) {
       ContactSpring m = s;
       bool any = false;
@@ -220,7 +263,7 @@ struct LocalizedBody::Impl {
           m.nodes[j] = 0;
           continue;
         }
-        const int k = sub_of[s.nodes[j]];
+        const int k = sys.sub_of[s.nodes[j]];
         if (k >= 0) {
           m.nodes[j] = k;
           any = true;
@@ -230,42 +273,44 @@ struct LocalizedBody::Impl {
           m.nodes[j] = 0;
         }
       }
-      if (any) sub_springs.push_back(m);
+      if (any) sys.sub_springs.push_back(m);
     }
   }
 
-  void rebuild(const std::vector<int>& vertices) {
-    const auto t0 = Clock::now();
-    std::fill(in_region.begin(), in_region.end(), 0);
-    region.clear();
+  // The sub-model of the region `vertices` plus the held and re-shaping
+  // ones, its maps and a state sized for it (gather fills it).
+  void buildSystem(const std::vector<int>& vertices, RegionSystem& sys) const {
+    sys.in_region.assign(surface.nodeCount(), 0);
+    sys.in_sub.assign(surface.nodeCount(), 0);
+    sys.region.clear();
     auto include = [&](int v) {
-      if (!surface.pinned[v] && !in_region[v]) {
-        in_region[v] = 1;
-        region.push_back(v);
+      if (!surface.pinned[v] && !sys.in_region[v]) {
+        sys.in_region[v] = 1;
+        sys.region.push_back(v);
       }
     };
     for (int v : vertices) include(v);
     for (int v : held) include(v);
     for (int v : reshaping) include(v);
-    std::sort(region.begin(), region.end());
+    std::sort(sys.region.begin(), sys.region.end());
     const int n = surface.nodeCount();
-    sub_of.assign(n, -1);
-    sub_vertex.clear();
-    for (int v : region) {
-      sub_of[v] = static_cast<int>(sub_vertex.size());
-      sub_vertex.push_back(v);
+    sys.sub_of.assign(n, -1);
+    sys.sub_vertex.clear();
+    for (int v : sys.region) {
+      sys.sub_of[v] = static_cast<int>(sys.sub_vertex.size());
+      sys.sub_vertex.push_back(v);
     }
-    region_count = static_cast<int>(region.size());
+    sys.region_count = static_cast<int>(sys.region.size());
     auto touch = [&](int v) {
-      if (sub_of[v] < 0) {
-        sub_of[v] = static_cast<int>(sub_vertex.size());
-        sub_vertex.push_back(v);
+      if (sys.sub_of[v] < 0) {
+        sys.sub_of[v] = static_cast<int>(sys.sub_vertex.size());
+        sys.sub_vertex.push_back(v);
       }
     };
     const SpringSet& s = surface.springs;
     std::vector<int> springs_used, hinges_used;
     for (int e = 0; e < s.size(); ++e) {
-      if (in_region[s.i[e]] || in_region[s.j[e]]) {
+      if (sys.in_region[s.i[e]] || sys.in_region[s.j[e]]) {
         springs_used.push_back(e);
         touch(s.i[e]);
         touch(s.j[e]);
@@ -274,61 +319,60 @@ struct LocalizedBody::Impl {
     const BendingSet& b = surface.bending;
     for (int e = 0; e < b.size(); ++e) {
       const auto& nd = b.nodes[e];
-      if (in_region[nd[0]] || in_region[nd[1]] || in_region[nd[2]] || in_region[nd[3]]) {
+      if (sys.in_region[nd[0]] || sys.in_region[nd[1]] || sys.in_region[nd[2]] || sys.in_region[nd[3]]) {
         hinges_used.push_back(e);
         for (int k : nd) touch(k);
       }
     }
     const bool hybrid = kind == LocalizedKind::kHybrid;
-    boundary_count = static_cast<int>(sub_vertex.size()) - region_count;
-    centerline_offset = static_cast<int>(sub_vertex.size());
-    std::fill(in_sub.begin(), in_sub.end(), 0);
-    for (int v : sub_vertex) in_sub[v] = 1;
+    sys.boundary_count = static_cast<int>(sys.sub_vertex.size()) - sys.region_count;
+    sys.centerline_offset = static_cast<int>(sys.sub_vertex.size());
+    for (int v : sys.sub_vertex) sys.in_sub[v] = 1;
     const int nc = hybrid ? line.nodeCount() : 0;
-    const int total = centerline_offset + nc;
+    const int total = sys.centerline_offset + nc;
 
-    sub = MassSpringModel{};
-    sub.mass.assign(total, 0.0);
-    sub.drag.assign(total, 0.0);
-    sub.pinned.assign(total, 0);
-    sub.gravity = surface.gravity;
-    sub.allow_massless = true;
-    sub.rest_positions.resize(3, total);
+    sys.sub = MassSpringModel{};
+    sys.sub.mass.assign(total, 0.0);
+    sys.sub.drag.assign(total, 0.0);
+    sys.sub.pinned.assign(total, 0);
+    sys.sub.gravity = surface.gravity;
+    sys.sub.allow_massless = true;
+    sys.sub.rest_positions.resize(3, total);
     // LR: the boundary layer stays put (pinned). Hybrid: it is free but tied to
     // its centerline point by a stiff tether, so the region's load reaches the
     // centerline through it instead of vanishing into a pin.
-    for (int k = 0; k < centerline_offset; ++k) {
-      const int v = sub_vertex[k];
-      sub.mass[k] = surface.mass[v];
-      sub.drag[k] = surface.drag[v];
-      sub.pinned[k] = (k >= region_count && !hybrid) || surface.pinned[v] ? 1 : 0;
+    for (int k = 0; k < sys.centerline_offset; ++k) {
+      const int v = sys.sub_vertex[k];
+      sys.sub.mass[k] = surface.mass[v];
+      sys.sub.drag[k] = surface.drag[v];
+      sys.sub.pinned[k] = (k >= sys.region_count && !hybrid) || surface.pinned[v] ? 1 : 0;
       // An LR boundary vertex is held where it sits unsimulated (its anchor).
-      sub.rest_positions.col(k) = k >= region_count && !hybrid && !surface.pinned[v] ? anchor.col(v)
+      sys.sub.rest_positions.col(k) = k >= sys.region_count && !hybrid && !surface.pinned[v] ? anchor.col(v)
                                                                                      : surface.rest_positions.col(v);
     }
-    for (int e : springs_used) sub.springs.add(sub_of[s.i[e]], sub_of[s.j[e]], s.stiffness[e], s.rest_length[e], s.damping[e]);
+    for (int e : springs_used) sys.sub.springs.add(sys.sub_of[s.i[e]], sys.sub_of[s.j[e]], s.stiffness[e], s.rest_length[e], s.damping[e]);
     for (int e : hinges_used) {
       const auto& nd = b.nodes[e];
-      sub.bending.nodes.push_back({sub_of[nd[0]], sub_of[nd[1]], sub_of[nd[2]], sub_of[nd[3]]});
-      sub.bending.stiffness.push_back(b.stiffness[e]);
-      sub.bending.rest_angle.push_back(b.rest_angle[e]);
-      sub.bending.damping.push_back(b.damping[e]);
+      sys.sub.bending.nodes.push_back({sys.sub_of[nd[0]], sys.sub_of[nd[1]], sys.sub_of[nd[2]], sys.sub_of[nd[3]]});
+      sys.sub.bending.stiffness.push_back(b.stiffness[e]);
+      sys.sub.bending.rest_angle.push_back(b.rest_angle[e]);
+      sys.sub.bending.damping.push_back(b.damping[e]);
     }
-    radial.clear();
+    sys.radial.clear();
     if (hybrid) {
-      const int o = centerline_offset;
+      const int o = sys.centerline_offset;
       for (int c = 0; c < nc; ++c) {
-        sub.pinned[o + c] = line.pinned[c];
-        sub.rest_positions.col(o + c) = line.rest.col(c);
+        sys.sub.pinned[o + c] = line.pinned[c];
+        sys.sub.rest_positions.col(o + c) = line.rest.col(c);
       }
       // Non-simulated surface mass rides on the centerline: total mass stays the wall mass.
       for (int v = 0; v < n; ++v) {
-        if (sub_of[v] >= 0) continue;
+        if (sys.sub_of[v] >= 0) continue;
         const SurfaceBinding& bind = line.binding[v];
-        sub.mass[o + bind.segment] += (1.0 - bind.weight) * surface.mass[v];
-        sub.mass[o + bind.segment + 1] += bind.weight * surface.mass[v];
-        sub.drag[o + bind.segment] += (1.0 - bind.weight) * surface.drag[v];
-        sub.drag[o + bind.segment + 1] += bind.weight * surface.drag[v];
+        sys.sub.mass[o + bind.segment] += (1.0 - bind.weight) * surface.mass[v];
+        sys.sub.mass[o + bind.segment + 1] += bind.weight * surface.mass[v];
+        sys.sub.drag[o + bind.segment] += (1.0 - bind.weight) * surface.drag[v];
+        sys.sub.drag[o + bind.segment + 1] += bind.weight * surface.drag[v];
       }
       // The centerline stands for the part of the wall that is not simulated:
       // where a region covers a fraction u of the wall bound to a node, the
@@ -340,7 +384,7 @@ struct LocalizedBody::Impl {
         const SurfaceBinding& bind = line.binding[v];
         bound[bind.segment] += (1.0 - bind.weight) * surface.mass[v];
         bound[bind.segment + 1] += bind.weight * surface.mass[v];
-        if (in_region[v]) {
+        if (sys.in_region[v]) {
           covered[bind.segment] += (1.0 - bind.weight) * surface.mass[v];
           covered[bind.segment + 1] += bind.weight * surface.mass[v];
         }
@@ -350,11 +394,11 @@ struct LocalizedBody::Impl {
       for (int c = 0; c < last; ++c) {
         if (line.segmentCut(c)) continue;
         const double k = cdef.stretch_stiffness * 0.5 * (uncovered(c) + uncovered(c + 1));
-        sub.springs.add(o + c, o + c + 1, k, line.spacing, beta * k);
+        sys.sub.springs.add(o + c, o + c + 1, k, line.spacing, beta * k);
       }
       auto addBend = [&](int a, int m, int c) {
         const double k = cdef.bending_stiffness * uncovered(m);
-        sub.linear.add({o + a, o + m, o + c}, {1.0, -2.0, 1.0}, Vec3::Zero(), k, beta * k);
+        sys.sub.linear.add({o + a, o + m, o + c}, {1.0, -2.0, 1.0}, Vec3::Zero(), k, beta * k);
       };
       // No bending spring spans a cut; a node cut off on both sides is pinned
       // (nothing else would hold it).
@@ -363,40 +407,57 @@ struct LocalizedBody::Impl {
       if (line.ghost_start >= 0 && !line.segmentCut(0)) addBend(line.ghost_start, 0, 1);
       if (line.ghost_end >= 0 && !line.segmentCut(last - 1)) addBend(last - 1, last, line.ghost_end);
       for (int c = 0; c <= last; ++c)
-        if ((c == 0 || line.segmentCut(c - 1)) && (c == last || line.segmentCut(c)) && last > 0) sub.pinned[o + c] = 1;
-      for (int k = 0; k < centerline_offset; ++k) {
-        const int v = sub_vertex[k];
+        if ((c == 0 || line.segmentCut(c - 1)) && (c == last || line.segmentCut(c)) && last > 0) sys.sub.pinned[o + c] = 1;
+      for (int k = 0; k < sys.centerline_offset; ++k) {
+        const int v = sys.sub_vertex[k];
         if (surface.pinned[v]) continue;
         const SurfaceBinding& bind = line.binding[v];
-        const double stiffness = k < region_count ? cdef.radial_stiffness : boundary_stiffness;
-        radial.emplace_back(sub.linear.size(), v);
-        sub.linear.add({k, o + bind.segment, o + bind.segment + 1}, {1.0, -(1.0 - bind.weight), -bind.weight},
+        const double stiffness = k < sys.region_count ? cdef.radial_stiffness : boundary_stiffness;
+        sys.radial.emplace_back(sys.sub.linear.size(), v);
+        sys.sub.linear.add({k, o + bind.segment, o + bind.segment + 1}, {1.0, -(1.0 - bind.weight), -bind.weight},
                        bind.rest_offset, stiffness, beta * stiffness);
       }
     }
     // A centerline node with no mass left (everything bound to it simulated) and
     // no pin still has stiffness from its springs; the implicit solve handles it.
-    sub_state = makeState(sub);
-    gather();
+    sys.sub_state = makeState(sys.sub);
+  }
+
+  // The region change at once, in this frame: setRegion, static solves,
+  // cuts, holds and anything else that cannot wait.
+  void rebuild(const std::vector<int>& vertices) {
+    const auto t0 = Clock::now();
+    cancelChange();
+    makeActive(vertices);
+    reportRebuild(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+  }
+
+  void makeActive(const std::vector<int>& vertices) {
+    buildSystem(vertices, active);
+    gather(active);
     // The integrator is re-targeted, not rebuilt: its matrix and factors keep
     // their (warm) storage across rebuilds.
-    if (integrator) {
-      integrator->reset(sub);
+    if (active.integrator) {
+      active.integrator->reset(active.sub);
     } else {
-      integrator = std::make_unique<Integrator>(sub, idef);
+      active.integrator = std::make_unique<Integrator>(active.sub, idef);
     }
+  }
+
+  void reportRebuild(double us, int frames = 1) {
+    report.rebuild_frames = frames;
     ++report.rebuilds;
     report.rebuilt_this_step = true;
-    report.vertices = region_count;
-    report.components = countComponents();
-    report.rebuild_us = std::chrono::duration<double, std::micro>(Clock::now() - t0).count();
+    report.vertices = active.region_count;
+    report.components = countComponents(active);
+    report.rebuild_us = us;
     dirty = false;
   }
 
-  int countComponents() const {
-    std::vector<std::uint8_t> seen(in_region.size(), 0);
+  int countComponents(const RegionSystem& sys) const {
+    std::vector<std::uint8_t> seen(sys.in_region.size(), 0);
     int components = 0;
-    for (int v : region) {
+    for (int v : sys.region) {
       if (seen[v]) continue;
       ++components;
       std::vector<int> stack = {v};
@@ -405,7 +466,7 @@ struct LocalizedBody::Impl {
         const int u = stack.back();
         stack.pop_back();
         for (const auto& [w, len] : adjacency.neighbours[u]) {
-          if (in_region[w] && !seen[w]) {
+          if (sys.in_region[w] && !seen[w]) {
             seen[w] = 1;
             stack.push_back(w);
           }
@@ -416,18 +477,18 @@ struct LocalizedBody::Impl {
   }
 
   // Full state -> sub state (positions, velocities, boundary positions, radial offsets).
-  void gather() {
+  void gather(RegionSystem& sys) {
     const bool hybrid = kind == LocalizedKind::kHybrid;
     if (hybrid) centerlineFrames(line, P, frames);
-    for (int k = 0; k < centerline_offset; ++k) {
-      const int v = sub_vertex[k];
-      sub_state.x.col(k) = X.col(v);
-      sub_state.v.col(k) = (k < region_count || hybrid) && !surface.pinned[v] ? Vec3(V.col(v)) : Vec3::Zero();
+    for (int k = 0; k < sys.centerline_offset; ++k) {
+      const int v = sys.sub_vertex[k];
+      sys.sub_state.x.col(k) = X.col(v);
+      sys.sub_state.v.col(k) = (k < sys.region_count || hybrid) && !surface.pinned[v] ? Vec3(V.col(v)) : Vec3::Zero();
     }
     if (hybrid) {
       for (int c = 0; c < line.nodeCount(); ++c) {
-        sub_state.x.col(centerline_offset + c) = P.col(c);
-        sub_state.v.col(centerline_offset + c) = PV.col(c);
+        sys.sub_state.x.col(sys.centerline_offset + c) = P.col(c);
+        sys.sub_state.v.col(sys.centerline_offset + c) = PV.col(c);
       }
       // Radial springs and boundary tethers keep their rest offsets (world
       // frame). Rotating them with the centerline frames, frozen per step, is
@@ -437,37 +498,37 @@ struct LocalizedBody::Impl {
       // the price is that the tethers resist the cross-section's rotation at the
       // region boundary, which makes large regions stiff (docs/hybrid.md).
       // Outside the regions the rebuild does rotate with the frames.
-      for (const auto& [e, v] : radial) sub.linear.offset[e] = line.binding[v].rest_offset;
+      for (const auto& [e, v] : sys.radial) sys.sub.linear.offset[e] = line.binding[v].rest_offset;
     }
-    sub_state.f_ext.setZero();
-    for (int k = 0; k < region_count; ++k) sub_state.f_ext.col(k) = F.col(sub_vertex[k]);
+    sys.sub_state.f_ext.setZero();
+    for (int k = 0; k < sys.region_count; ++k) sys.sub_state.f_ext.col(k) = F.col(sys.sub_vertex[k]);
     if (hybrid) {
       // A load on a non-simulated point (only between a load's arrival and the
       // next rebuild) goes straight to its centerline point.
       for (int v = 0; v < F.cols(); ++v) {
-        if (in_region[v] || F.col(v).squaredNorm() == 0.0) continue;
+        if (sys.in_region[v] || F.col(v).squaredNorm() == 0.0) continue;
         const SurfaceBinding& bind = line.binding[v];
-        sub_state.f_ext.col(centerline_offset + bind.segment) += (1.0 - bind.weight) * F.col(v);
-        sub_state.f_ext.col(centerline_offset + bind.segment + 1) += bind.weight * F.col(v);
+        sys.sub_state.f_ext.col(sys.centerline_offset + bind.segment) += (1.0 - bind.weight) * F.col(v);
+        sys.sub_state.f_ext.col(sys.centerline_offset + bind.segment + 1) += bind.weight * F.col(v);
       }
     }
   }
 
   void scatter() {
-    const int simulated = kind == LocalizedKind::kHybrid ? centerline_offset : region_count;
+    const int simulated = kind == LocalizedKind::kHybrid ? active.centerline_offset : active.region_count;
     for (int k = 0; k < simulated; ++k) {
-      X.col(sub_vertex[k]) = sub_state.x.col(k);
-      V.col(sub_vertex[k]) = sub_state.v.col(k);
+      X.col(active.sub_vertex[k]) = active.sub_state.x.col(k);
+      V.col(active.sub_vertex[k]) = active.sub_state.v.col(k);
     }
     if (kind != LocalizedKind::kHybrid) return;
     for (int c = 0; c < line.nodeCount(); ++c) {
-      P.col(c) = sub_state.x.col(centerline_offset + c);
-      PV.col(c) = sub_state.v.col(centerline_offset + c);
+      P.col(c) = active.sub_state.x.col(active.centerline_offset + c);
+      PV.col(c) = active.sub_state.v.col(active.centerline_offset + c);
     }
     centerlineFrames(line, P, frames);
     for (std::size_t g = 0; g < group_vertex.size(); ++g) group_frame[g] = blendedFrame(frames, line.binding[group_vertex[g]]);
     for (int v = 0; v < X.cols(); ++v) {
-      if (in_sub[v] || surface.pinned[v]) continue;
+      if (active.in_sub[v] || surface.pinned[v]) continue;
       const SurfaceBinding& bind = line.binding[v];
       // rebuildPoint's expression, with the group's frame.
       X.col(v) = (1.0 - bind.weight) * P.col(bind.segment) + bind.weight * P.col(bind.segment + 1) +
@@ -486,18 +547,126 @@ struct LocalizedBody::Impl {
     return out;
   }
 
-  // Before the solve: every load must act on simulated points.
+  // Before the solve: every load must act on simulated points. The hybrid
+  // may take a few frames to bring them in (a region change spread over
+  // frames); until then gather() puts their load on the centerline point they
+  // are bound to. LR has no such path, so a load outside its region makes the
+  // change at once, as does a stale system (a cut, a new hold, a prestretch).
   void followLoads() {
     if (forced || ldef.simulate_all) return;
     const std::vector<int> now = currentLoads();
     bool uncovered = false;
-    for (int v : now) uncovered |= !in_region[v];
+    for (int v : now) uncovered |= !active.in_region[v];
     if (!uncovered && !dirty) return;
+    const bool urgent = dirty || immediate || kind == LocalizedKind::kLR;
+    // One change at a time: the one under way started from the same rule, so
+    // it covers these loads or its successor will (the next frame checks again).
+    if (change.stage != RegionChange::Stage::kNone && !urgent) return;
     if (now != loaded && !now.empty()) radius = std::max(radius, ldef.initial_radius);
     loaded = now;
     std::vector<int> target = ballAround(now, radius);
-    target.insert(target.end(), region.begin(), region.end());  // unsettled vertices stay until released
-    rebuild(target);
+    target.insert(target.end(), active.region.begin(), active.region.end());  // unsettled vertices stay until released
+    changeRegion(std::move(target), urgent);
+  }
+
+  // A new region: at once when it cannot wait (or the budget is unbounded),
+  // else started as a change that advanceChange spreads over frames.
+  void changeRegion(std::vector<int> target, bool urgent) {
+    if (urgent || immediate || !(ldef.change_budget_us > 0)) {
+      rebuild(target);
+      return;
+    }
+    cancelChange();
+    change.stage = RegionChange::Stage::kBuild;
+    change.target = std::move(target);
+  }
+
+  void cancelChange() { change = RegionChange{}; }
+
+  // Estimated cost of a change's slices, µs, from their sizes alone (never the
+  // clock, so that which frame a change lands in does not depend on the
+  // machine's load and a run stays deterministic). Measured on the vessel's
+  // region systems with warm storage (docs/hybrid.md, "Region changes spread
+  // over frames"), rounded up.
+  static constexpr double kBuildUsPerSurfaceElement = 0.01;  // buildSystem's passes over the wall
+  static constexpr double kBuildUsPerVertex = 0.08;           // ... and per target vertex
+  static constexpr double kSliceUs = 50.0;                    // fixed part of a pattern or ordering slice
+  static constexpr double kPatternUsPerElement = 0.06;        // the matrix pattern and element slots
+  static constexpr double kOrderingUsPerElement = 0.055;      // AMD
+  static constexpr double kSymbolicUsPerElement = 0.03;       // elimination tree, row patterns
+  static constexpr double kAssemblyUsPerElement = 0.05;       // the matrix to factor
+  static constexpr double kFactorUsPerOperation = 0.01;       // factorisation, per 3x3 block operation
+
+  // Sub-model elements (nodes and springs of every kind): the size the
+  // pattern and analysis costs scale with.
+  static double elements(const MassSpringModel& m) {
+    return m.nodeCount() + m.springs.size() + 4.0 * m.bending.size() + 2.0 * m.linear.size();
+  }
+
+  // This frame's share of a change under way: slices (build, pattern,
+  // ordering, symbolic factor, factorisation in pieces) until the estimated
+  // cost reaches the budget, at least one a frame; once nothing is left, the
+  // swap, before this frame's solve. The new system's state is gathered from
+  // the full arrays by the solve that follows, as after a rebuild at once, so
+  // the state carries over exactly.
+  void advanceChange(double dt, std::span<const ContactSpring> springs) {
+    using Stage = RegionChange::Stage;
+    if (change.stage == Stage::kNone) return;
+    const auto t0 = Clock::now();
+    const double budget = immediate ? std::numeric_limits<double>::infinity() : ldef.change_budget_us;
+    double spent = 0.0;
+    ++change.frames;
+    auto fits = [&](double cost) { return spent == 0.0 || spent + cost <= budget; };
+    while (change.stage != Stage::kReady) {
+      if (change.stage == Stage::kBuild) {
+        const double cost = kBuildUsPerSurfaceElement * (surface.springs.size() + surface.bending.size() + surface.nodeCount()) +
+                            kBuildUsPerVertex * static_cast<double>(change.target.size());
+        if (!fits(cost)) break;
+        buildSystem(change.target, pending);
+        spent += cost;
+        change.stage = Stage::kPattern;
+        continue;
+      }
+      if (change.stage == Stage::kPattern) {
+        const double cost = kSliceUs + kPatternUsPerElement * elements(pending.sub);
+        if (!fits(cost)) break;
+        // Each system keeps its own integrator, re-targeted: its storage stays warm.
+        if (pending.integrator) {
+          pending.integrator->reset(pending.sub);
+        } else {
+          pending.integrator = std::make_unique<Integrator>(pending.sub, idef);
+        }
+        spent += cost;
+        change.stage = Stage::kPrepare;
+        continue;
+      }
+      // Stage::kPrepare: Integrator::prepare orders, makes the symbolic
+      // factor, assembles, then factors in pieces of the operations left in
+      // the budget.
+      const bool factoring = change.slices >= 3;
+      const double e = elements(pending.sub);
+      const double cost = factoring ? 0.0
+                          : change.slices == 0 ? kSliceUs + kOrderingUsPerElement * e
+                          : change.slices == 1 ? kSymbolicUsPerElement * e
+                                               : kAssemblyUsPerElement * e;
+      const double left = std::max(0.0, budget - spent - cost);
+      if (factoring ? (spent > 0.0 && left < 1000 * kFactorUsPerOperation) : !fits(cost)) break;
+      gather(pending);
+      mapSprings(springs, pending);
+      const auto operations = static_cast<std::int64_t>(std::min(1e15, std::max(left, spent == 0.0 ? budget : 0.0) / kFactorUsPerOperation));
+      const bool ready = pending.integrator->prepare(pending.sub, pending.sub_state, dt, pending.sub_springs,
+                                                     std::max<std::int64_t>(1, operations));
+      ++change.slices;
+      spent += factoring ? left + 1e-9 : cost;  // a factor piece spends what was left
+      if (ready) change.stage = Stage::kReady;
+    }
+    change.wall_us += std::chrono::duration<double, std::micro>(Clock::now() - t0).count();
+    if (change.stage != Stage::kReady) return;
+    std::swap(active, pending);
+    const double us = change.wall_us;
+    const int frames = change.frames;
+    cancelChange();
+    reportRebuild(us, frames);
   }
 
   // After the solve, every check_interval frames: grow while the boundary still
@@ -509,14 +678,14 @@ struct LocalizedBody::Impl {
     settleReshaped(now);  // first: a re-shaped vertex sits on its unsimulated shape
     double peak = 0.0, boundary = 0.0;
     std::vector<double> offset(X.cols(), 0.0);
-    for (int v : region) {
+    for (int v : active.region) {
       offset[v] = (X.col(v) - unsimulated(v)).norm();
       peak = std::max(peak, offset[v]);
     }
-    for (int k = 0; k < region_count; ++k) {
-      const int v = sub_vertex[k];
+    for (int k = 0; k < active.region_count; ++k) {
+      const int v = active.sub_vertex[k];
       bool on_boundary = false;
-      for (const auto& [w, len] : adjacency.neighbours[v]) on_boundary |= !in_region[w] && !surface.pinned[w];
+      for (const auto& [w, len] : adjacency.neighbours[v]) on_boundary |= !active.in_region[w] && !surface.pinned[w];
       if (on_boundary) boundary = std::max(boundary, offset[v]);
     }
     const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > ldef.release_tolerance &&
@@ -525,7 +694,7 @@ struct LocalizedBody::Impl {
                                               : adjacency.distances(now, radius);
     std::vector<int> keep;
     int released = 0;
-    for (int v : region) {
+    for (int v : active.region) {
       const bool near_load = d[v] <= radius || is_held[v] || is_reshaping[v];
       const bool settled = offset[v] < ldef.release_tolerance && V.col(v).norm() * 1e-3 < ldef.release_tolerance;
       if (near_load || !settled) {
@@ -535,15 +704,15 @@ struct LocalizedBody::Impl {
       }
     }
     // Release in batches (a tenth of the region, or all of it) so rebuilds stay rare.
-    const bool release = allow_release && released > 0 && (released * 10 >= static_cast<int>(region.size()) || keep.empty());
+    const bool release = allow_release && released > 0 && (released * 10 >= static_cast<int>(active.region.size()) || keep.empty());
     if (grow) {
       radius += ldef.growth_step;
       std::vector<int> target = ballAround(now, radius);
-      target.insert(target.end(), region.begin(), region.end());
-      rebuild(target);
+      target.insert(target.end(), active.region.begin(), active.region.end());
+      changeRegion(std::move(target), false);
     } else if (release) {
       if (now.empty()) radius = ldef.initial_radius;
-      rebuild(keep);
+      changeRegion(std::move(keep), false);
     }
   }
 
@@ -558,7 +727,7 @@ struct LocalizedBody::Impl {
     // is the cut body's new unloaded shape).
     std::vector<int> probe = reshaping;
     if (loads.empty()) {
-      probe.insert(probe.end(), region.begin(), region.end());
+      probe.insert(probe.end(), active.region.begin(), active.region.end());
       std::sort(probe.begin(), probe.end());
       probe.erase(std::unique(probe.begin(), probe.end()), probe.end());
     }
@@ -615,6 +784,7 @@ struct LocalizedBody::Impl {
                                                              std::to_string(original) + ") is not an appended copy");
     }
     validate(s);
+    cancelChange();  // a change under way was built for the uncut wall
     mesh = m;
     surface = s;
     adjacency = Adjacency(surface);
@@ -623,16 +793,16 @@ struct LocalizedBody::Impl {
     F.conservativeResize(3, n);
     F.rightCols(n - n_old).setZero();
     anchor.conservativeResize(3, n);
-    in_region.resize(n, 0);
-    in_sub.resize(n, 0);
+    active.in_region.resize(n, 0);
+    active.in_sub.resize(n, 0);
     is_held.resize(n, 0);
     is_reshaping.resize(n, 0);
     if (kind == LocalizedKind::kHybrid) line.binding.resize(n);
     for (const auto& [copy, original] : edit.duplicates) {
       anchor.col(copy) = anchor.col(original);
-      if (in_region[original]) {
-        in_region[copy] = 1;
-        region.push_back(copy);
+      if (active.in_region[original]) {
+        active.in_region[copy] = 1;
+        active.region.push_back(copy);
       }
       if (is_held[original]) {
         is_held[copy] = 1;
@@ -692,7 +862,7 @@ const Points3& LocalizedBody::positions() const { return impl_->X; }
 const Points3& LocalizedBody::velocities() const { return impl_->V; }
 Points3& LocalizedBody::externalForces() { return impl_->F; }
 const Points3& LocalizedBody::centerlinePositions() const { return impl_->P; }
-const std::vector<int>& LocalizedBody::regionVertices() const { return impl_->region; }
+const std::vector<int>& LocalizedBody::regionVertices() const { return impl_->active.region; }
 const std::vector<int>& LocalizedBody::heldVertices() const { return impl_->held; }
 
 void LocalizedBody::holdVertices(std::vector<int> vertices) {
@@ -712,7 +882,7 @@ void LocalizedBody::holdVertices(std::vector<int> vertices) {
     if (b.surface.pinned[v]) continue;
     b.held.push_back(v);
     b.is_held[v] = 1;
-    if (!b.in_region[v]) b.dirty = true;
+    if (!b.active.in_region[v]) b.dirty = true;
   }
 }
 
@@ -731,7 +901,9 @@ void LocalizedBody::prestretch(const AxialStretch& stretch) {
     b.P = stretch.apply(b.P);
     centerlineFrames(b.line, b.P, b.frames);
   }
-  b.dirty = true;
+  // A system built before (LR: its boundary anchors) is stale; none built yet is not.
+  b.cancelChange();
+  if (b.active.integrator) b.dirty = true;
 }
 
 void LocalizedBody::applyIncision(const TriangleMesh& mesh, const MassSpringModel& surface, const Points3& x,
@@ -751,35 +923,66 @@ StepReport LocalizedBody::step(double dt) { return step(dt, {}); }
 
 StepReport LocalizedBody::step(double dt, std::span<const ContactSpring> springs) {
   Impl& b = *impl_;
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
   b.report.rebuilt_this_step = false;
   b.setContacts(springs);
   b.followLoads();
-  if (b.dirty || !b.integrator) b.rebuild(b.region);
+  if (b.dirty) b.rebuild(b.active.region);
+  b.advanceChange(dt, springs);
+  // Before the first region is ready the body steps the system of its held and
+  // re-shaping vertices alone (the hybrid: the centerline carrying every load).
+  if (!b.active.integrator) {
+    if (b.change.stage == RegionChange::Stage::kNone) {
+      b.rebuild(b.active.region);
+    } else {
+      b.makeActive(b.active.region);
+    }
+  }
   // An LR body with nothing to simulate (no loads, no holds, all released) has
   // an empty system; the integrator is not asked to step zero nodes.
-  if (b.sub.nodeCount() == 0) return StepReport{};
-  b.gather();
-  b.mapSprings(springs);
-  const StepReport r = b.integrator->step(b.sub, b.sub_state, dt, b.sub_springs);
+  if (b.active.sub.nodeCount() == 0) return StepReport{};
+  b.gather(b.active);
+  b.mapSprings(springs, b.active);
+  const StepReport r = b.active.integrator->step(b.active.sub, b.active.sub_state, dt, b.active.sub_springs);
   if (r.stable) {
     b.scatter();
-    b.checkRegion();
+    // A change under way already follows the last check; the next one waits for it.
+    if (b.change.stage == RegionChange::Stage::kNone) b.checkRegion();
   }
   return r;
 }
 
+bool LocalizedBody::regionChangePending() const { return impl_->change.stage != RegionChange::Stage::kNone; }
+
+void LocalizedBody::completeRegionChange(double dt, std::span<const ContactSpring> springs) {
+  Impl& b = *impl_;
+  if (b.change.stage == RegionChange::Stage::kNone) return;
+  b.report.rebuilt_this_step = false;
+  b.immediate = true;
+  b.advanceChange(dt, springs);
+  b.immediate = false;
+}
+
 double LocalizedBody::solveStatic(double tolerance) {
   Impl& b = *impl_;
+  // A static solve makes its region changes at once (a change under way is
+  // dropped: the solve's own growth passes redo it).
+  b.cancelChange();
+  b.immediate = true;
+  struct Restore {
+    bool& flag;
+    ~Restore() { flag = false; }
+  } restore{b.immediate};
   b.followLoads();
-  if (b.dirty || !b.integrator) b.rebuild(b.region);
-  if (b.sub.nodeCount() == 0) return 0.0;
+  if (b.dirty || !b.active.integrator) b.rebuild(b.active.region);
+  if (b.active.sub.nodeCount() == 0) return 0.0;
   // The radial offsets follow the centerline frames, which change as it bends:
   // a few outer passes make the frozen offsets consistent. Between passes the
   // region grows by the same boundary criterion as in step().
   double residual = 0.0;
   for (int pass = 0; pass < 40; ++pass) {
-    b.gather();
-    residual = tissue::solveStatic(b.sub, b.sub_state, tolerance);
+    b.gather(b.active);
+    residual = tissue::solveStatic(b.active.sub, b.active.sub_state, tolerance);
     const Points3 before = b.X;
     b.scatter();
     const int rebuilds = b.report.rebuilds;
@@ -797,9 +1000,9 @@ double LocalizedBody::solveStatic(double tolerance) {
 double LocalizedBody::kineticEnergy() const {
   const Impl& b = *impl_;
   double e = 0.0;
-  for (int v : b.region) e += 0.5 * b.surface.mass[v] * b.V.col(v).squaredNorm();
-  if (b.kind == LocalizedKind::kHybrid && b.integrator) {
-    for (int c = 0; c < b.line.nodeCount(); ++c) e += 0.5 * b.sub.mass[b.centerline_offset + c] * b.PV.col(c).squaredNorm();
+  for (int v : b.active.region) e += 0.5 * b.surface.mass[v] * b.V.col(v).squaredNorm();
+  if (b.kind == LocalizedKind::kHybrid && b.active.integrator) {
+    for (int c = 0; c < b.line.nodeCount(); ++c) e += 0.5 * b.active.sub.mass[b.active.centerline_offset + c] * b.PV.col(c).squaredNorm();
   }
   return e;
 }
@@ -807,20 +1010,20 @@ double LocalizedBody::kineticEnergy() const {
 double LocalizedBody::elasticEnergy() const {
   const Impl& b = *impl_;
   double e = tissue::elasticEnergy(b.surface, b.X);
-  if (b.kind != LocalizedKind::kHybrid || !b.integrator) return e;
+  if (b.kind != LocalizedKind::kHybrid || !b.active.integrator) return e;
   // Plus the centerline's stretch springs and every linear spring (centerline
   // curvature, radial springs, boundary tethers) of the coupled system.
-  const SpringSet& s = b.sub.springs;
+  const SpringSet& s = b.active.sub.springs;
   for (int k = 0; k < s.size(); ++k) {
-    if (s.i[k] < b.centerline_offset) continue;  // surface springs are counted above
-    const double stretch = (b.sub_state.x.col(s.i[k]) - b.sub_state.x.col(s.j[k])).norm() - s.rest_length[k];
+    if (s.i[k] < b.active.centerline_offset) continue;  // surface springs are counted above
+    const double stretch = (b.active.sub_state.x.col(s.i[k]) - b.active.sub_state.x.col(s.j[k])).norm() - s.rest_length[k];
     e += 0.5 * s.stiffness[k] * stretch * stretch;
   }
-  const LinearSpringSet& ls = b.sub.linear;
+  const LinearSpringSet& ls = b.active.sub.linear;
   for (int k = 0; k < ls.size(); ++k) {
     Vec3 stretch = -ls.offset[k];
     for (int m = 0; m < 3; ++m) {
-      if (ls.nodes[k][m] >= 0) stretch += ls.coefficients[k][m] * b.sub_state.x.col(ls.nodes[k][m]);
+      if (ls.nodes[k][m] >= 0) stretch += ls.coefficients[k][m] * b.active.sub_state.x.col(ls.nodes[k][m]);
     }
     e += 0.5 * ls.stiffness[k] * stretch.squaredNorm();
   }

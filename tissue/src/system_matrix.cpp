@@ -4,6 +4,7 @@
 #include <Eigen/OrderingMethods>
 
 #include <algorithm>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -104,26 +105,72 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
   }
   std::fill(A_.valuePtr(), A_.valuePtr() + nnz, 0.0);
 
-  diagonal_.resize(n);
-  for (int i = 0; i < n; ++i) diagonal_[i] = slot(i, i);
-  spring_.resize(model.springs.size());
+  // Each element's slots, column by column: the position of every row of
+  // column b is marked in pos_, and the elements with a node at b read theirs
+  // from it. A binary search per slot (slot()) was two thirds of a region
+  // rebuild's pattern on the hybrid's systems (hinges need 16 slots, centerline columns
+  // hold ~100 rows). A row missing from a column (a pinned coupling) reads -1.
+  enum : int { kSpring = 0, kHinge = 1, kLinear = 2 };
+  auto code = [](int kind, int e, int q) { return (e << 4) | (kind << 2) | q; };
+  std::vector<int>& incident = rows_;  // reused: the pattern's row lists are no longer needed
+  count.assign(n + 1, 0);
   for (int e = 0; e < model.springs.size(); ++e) {
-    const int a = model.springs.i[e], b = model.springs.j[e];
-    spring_[e] = {slot(a, a), slot(b, b), slot(a, b), slot(b, a)};
+    ++count[model.springs.i[e] + 1];
+    ++count[model.springs.j[e] + 1];
   }
+  for (const auto& nd : model.bending.nodes)
+    for (int q = 0; q < 4; ++q) ++count[nd[q] + 1];
+  for (const auto& nd : ls.nodes)
+    for (int q = 0; q < 3; ++q)
+      if (nd[q] >= 0) ++count[nd[q] + 1];
+  for (int b = 0; b < n; ++b) count[b + 1] += count[b];
+  incident.resize(count[n]);
+  {
+    std::vector<int>& fill = fill_;
+    fill.assign(count.begin(), count.end() - 1);
+    for (int e = 0; e < model.springs.size(); ++e) {
+      incident[fill[model.springs.i[e]]++] = code(kSpring, e, 0);
+      incident[fill[model.springs.j[e]]++] = code(kSpring, e, 1);
+    }
+    for (int e = 0; e < model.bending.size(); ++e)
+      for (int q = 0; q < 4; ++q) incident[fill[model.bending.nodes[e][q]]++] = code(kHinge, e, q);
+    for (int e = 0; e < ls.size(); ++e)
+      for (int q = 0; q < 3; ++q)
+        if (ls.nodes[e][q] >= 0) incident[fill[ls.nodes[e][q]]++] = code(kLinear, e, q);
+  }
+  diagonal_.resize(n);
+  spring_.resize(model.springs.size());
   bending_.resize(model.bending.size());
-  for (int e = 0; e < model.bending.size(); ++e) {
-    const auto& nd = model.bending.nodes[e];
-    for (int p = 0; p < 4; ++p) {
-      for (int q = 0; q < 4; ++q) bending_[e][4 * p + q] = slot(nd[p], nd[q]);
-    }
-  }
   linear_.resize(ls.size());
-  for (int e = 0; e < ls.size(); ++e) {
-    const auto& nd = ls.nodes[e];
-    for (int p = 0; p < 3; ++p) {
-      for (int q = 0; q < 3; ++q) linear_[e][3 * p + q] = (nd[p] >= 0 && nd[q] >= 0) ? slot(nd[p], nd[q]) : -1;
+  for (auto& slots : linear_) slots.fill(-1);
+  std::vector<int>& pos = pos_;
+  pos.assign(n, -1);
+  for (int b = 0; b < n; ++b) {
+    const int base = A_.outerIndexPtr()[3 * b];
+    for (int k = neighbour_begin_[b]; k < neighbour_begin_[b + 1]; ++k) pos[neighbours_[k]] = base + 3 * (k - neighbour_begin_[b]);
+    diagonal_[b] = pos[b];
+    for (int k = count[b]; k < count[b + 1]; ++k) {
+      const int e = incident[k] >> 4, kind = (incident[k] >> 2) & 3, q = incident[k] & 3;
+      if (kind == kSpring) {
+        const int i = model.springs.i[e], j = model.springs.j[e];
+        // {slot(i, i), slot(j, j), slot(i, j), slot(j, i)}: slot(r, c) is row r of column c.
+        if (q == 0) {
+          spring_[e][0] = pos[i];
+          spring_[e][3] = pos[j];
+        } else {
+          spring_[e][1] = pos[j];
+          spring_[e][2] = pos[i];
+        }
+      } else if (kind == kHinge) {
+        const auto& nd = model.bending.nodes[e];
+        for (int p = 0; p < 4; ++p) bending_[e][4 * p + q] = pos[nd[p]];
+      } else {
+        const auto& nd = ls.nodes[e];
+        for (int p = 0; p < 3; ++p)
+          if (nd[p] >= 0) linear_[e][3 * p + q] = pos[nd[p]];
+      }
     }
+    for (int k = neighbour_begin_[b]; k < neighbour_begin_[b + 1]; ++k) pos[neighbours_[k]] = -1;
   }
 }
 
@@ -266,9 +313,25 @@ Block gatherBlock(const double* values, int stride) {
   return m;
 }
 
+// y <- C^-1 y and y <- C^-T y for a lower-triangular 3x3 pivot block C
+// (column major), written out: through Eigen's triangularView a 3x3 matrix
+// right-hand side took the general blocked solver (packing included), ~15% of
+// a factorisation. Same operations in the same order as forward and back
+// substitution.
+inline void lowerSolve(const double* c, double* y) {
+  y[0] /= c[0];
+  y[1] = (y[1] - c[1] * y[0]) / c[4];
+  y[2] = (y[2] - c[2] * y[0] - c[5] * y[1]) / c[8];
+}
+inline void lowerTransposeSolve(const double* c, double* y) {
+  y[2] /= c[8];
+  y[1] = (y[1] - c[5] * y[2]) / c[4];
+  y[0] = (y[0] - c[1] * y[1] - c[2] * y[2]) / c[0];
+}
+
 }  // namespace
 
-void BlockLdlt::analyze(const SystemMatrix& a) {
+void BlockLdlt::analyzeOrdering(const SystemMatrix& a) {
   const int n = static_cast<int>(a.diagonal_.size());
   n_ = n;
   analyzed_ = factorized_ = false;
@@ -285,7 +348,15 @@ void BlockLdlt::analyze(const SystemMatrix& a) {
   iperm_.resize(n);
   for (int k = 0; k < n; ++k) perm_[k] = amd.indices()[k];
   for (int k = 0; k < n; ++k) iperm_[perm_[k]] = k;
+}
 
+void BlockLdlt::analyze(const SystemMatrix& a) {
+  analyzeOrdering(a);
+  analyzeSymbolic(a);
+}
+
+void BlockLdlt::analyzeSymbolic(const SystemMatrix& a) {
+  const int n = n_;
   // Blocks of A above the diagonal, per new column, in the new numbering.
   a_begin_.assign(n + 1, 0);
   a_row_.clear();
@@ -351,19 +422,50 @@ void BlockLdlt::analyze(const SystemMatrix& a) {
       }
     }
   }
+  // The cost of each row (its block updates, plus one for the pivot), so that
+  // a sliced factorisation can stop after a given amount of work.
+  row_updates_.assign(n + 1, 0);
+  for (int k = 0; k < n; ++k) {
+    std::int64_t u = 1;
+    for (int p = r_begin_[k]; p < r_begin_[k + 1]; ++p) u += 1 + r_slot_[p] - l_begin_[r_column_[p]];
+    row_updates_[k + 1] = row_updates_[k] + u;
+  }
   l_value_.resize(9 * static_cast<std::size_t>(nnz));
   pivot_.resize(9 * static_cast<std::size_t>(n));
   work_.assign(9 * static_cast<std::size_t>(n), 0.0);
   x_.resize(3 * static_cast<std::size_t>(n));
+  next_row_ = 0;
   analyzed_ = true;
 }
 
 bool BlockLdlt::factorize(const SystemMatrix& a) {
+  beginFactorize();
+  return continueFactorize(a, std::numeric_limits<std::int64_t>::max()) == Progress::kDone;
+}
+
+void BlockLdlt::beginFactorize() {
+  factorized_ = false;
+  next_row_ = 0;
+}
+
+std::int64_t BlockLdlt::remainingUpdates() const {
+  if (row_updates_.empty()) return 0;
+  return row_updates_.back() - row_updates_[next_row_];
+}
+
+BlockLdlt::Progress BlockLdlt::continueFactorize(const SystemMatrix& a, std::int64_t updates) {
   factorized_ = false;
   const double* values = a.A_.valuePtr();
   double* work = work_.data();
   double* lx = l_value_.data();
-  for (int k = 0; k < n_; ++k) {
+  const std::int64_t stop = updates >= std::numeric_limits<std::int64_t>::max() - row_updates_[next_row_]
+                                ? std::numeric_limits<std::int64_t>::max()
+                                : row_updates_[next_row_] + updates;
+  for (int k = next_row_; k < n_; ++k) {
+    if (k > next_row_ && row_updates_[k + 1] > stop) {
+      next_row_ = k;
+      return Progress::kMore;
+    }
     const int stride = a.stride_[perm_[k]];
     // Column k of A above the diagonal, scattered into the work blocks.
     for (int p = a_begin_[k]; p < a_begin_[k + 1]; ++p) BlockMap(work + 9 * a_row_[p]) = gatherBlock(values + a_offset_[p], stride);
@@ -381,7 +483,7 @@ bool BlockLdlt::factorize(const SystemMatrix& a) {
       BlockMap wj(work + 9 * j);
       Block y = wj;
       wj.setZero();
-      ConstBlockMap(pivot_.data() + 9 * j).triangularView<Eigen::Lower>().solveInPlace(y);
+      for (int c = 0; c < 3; ++c) lowerSolve(pivot_.data() + 9 * j, y.data() + 3 * c);
       for (int q = l_begin_[j]; q < slot; ++q) BlockMap(work + 9 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * y;
       BlockMap(lx + 9 * slot) = y.transpose();
       d.noalias() -= y.transpose() * y;
@@ -390,11 +492,17 @@ bool BlockLdlt::factorize(const SystemMatrix& a) {
     // definiteness (every matrix factored here is SPD: M + hC + h^2 K with K
     // the PSD tangent) and is the pivot block.
     Eigen::LLT<Block> llt(0.5 * (d + d.transpose()));
-    if (llt.info() != Eigen::Success || !(llt.matrixLLT().diagonal().minCoeff() > 0.0)) return false;
+    if (llt.info() != Eigen::Success || !(llt.matrixLLT().diagonal().minCoeff() > 0.0)) {
+      // The work blocks of the rows not reached are still zero; the failed
+      // row's were cleared as they were read.
+      next_row_ = 0;
+      return Progress::kFailed;
+    }
     BlockMap(pivot_.data() + 9 * k) = llt.matrixL();
   }
+  next_row_ = n_;
   factorized_ = true;
-  return true;
+  return Progress::kDone;
 }
 
 void BlockLdlt::solveInPlace(Eigen::Ref<Eigen::VectorXd> b) const {
@@ -407,7 +515,7 @@ void BlockLdlt::solveInPlace(Eigen::Ref<Eigen::VectorXd> b) const {
   // G y = b, column by column.
   for (int j = 0; j < n_; ++j) {
     VecMap xj(x + 3 * j);
-    ConstBlockMap(pivot_.data() + 9 * j).triangularView<Eigen::Lower>().solveInPlace(xj);
+    lowerSolve(pivot_.data() + 9 * j, xj.data());
     const Vec yj = xj;
     for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) VecMap(x + 3 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * yj;
   }
@@ -415,7 +523,7 @@ void BlockLdlt::solveInPlace(Eigen::Ref<Eigen::VectorXd> b) const {
   for (int j = n_ - 1; j >= 0; --j) {
     Vec xj = ConstVecMap(x + 3 * j);
     for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) xj.noalias() -= ConstBlockMap(lx + 9 * q).transpose() * ConstVecMap(x + 3 * l_row_[q]);
-    ConstBlockMap(pivot_.data() + 9 * j).transpose().triangularView<Eigen::Upper>().solveInPlace(xj);
+    lowerTransposeSolve(pivot_.data() + 9 * j, xj.data());
     VecMap(x + 3 * j) = xj;
   }
   for (int k = 0; k < n_; ++k) b.segment<3>(3 * perm_[k]) = ConstVecMap(x + 3 * k);

@@ -30,6 +30,7 @@ void validate(const IntegratorDef& def, const std::string& where = "integrator")
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <memory>
 #include <span>
 
@@ -111,6 +112,28 @@ class Integrator {
   // factors and scratch: a region no larger than the last reuses warm pages.
   // @throws InputError as the constructor does.
   void reset(const MassSpringModel& model);
+
+  // Does ahead, in slices, the work the first step on `model` (after a
+  // reset or construction for it) would otherwise do at its start, so that a
+  // rebuilt region can be made ready while another system keeps stepping:
+  // the pattern for `contacts` and its ordering (the first call), the
+  // symbolic factor (the second), the matrix of the factorisation that step's
+  // first iteration uses (the third), then that factorisation (fast
+  // implicit: the rest matrix for the substep dt / substeps; implicit Euler:
+  // the tangent at state.x + h state.v with `contacts`, which modified Newton
+  // keeps while it converges fourfold per iteration, as it keeps any
+  // factorisation): each further call factors about `work` 3x3 block
+  // operations (BlockLdlt::factorUpdates counts them), so the slices are set by
+  // work, not time, and a run is deterministic. Returns true once nothing is
+  // left: step() then starts from the prepared factor. Fast implicit's rest
+  // matrix does not depend on the state, so its steps are bit-identical to
+  // those of an unprepared integrator; implicit Euler's first iterations use a
+  // tangent from the prepared state (the converged answer is the same to the
+  // Newton tolerance). `state` is read only by the slice that assembles (the
+  // third). Symplectic Euler has nothing to prepare.
+  // @throws InputError as step() does on bad contacts.
+  bool prepare(const MassSpringModel& model, const MassSpringState& state, double dt,
+               std::span<const ContactSpring> contacts, std::int64_t work);
 
  private:
   struct Impl;

@@ -40,6 +40,17 @@ struct LocalizationDef {
   double release_tolerance = 1.0e-6;  // m
   int check_interval = 5;           // frames between growth / release checks
   bool simulate_all = false;        // every vertex in one region: the localization-free reference
+  // A region change (a new, grown or released region) is built and factored
+  // in slices of about this much work per frame, estimated from its size
+  // (µs on the machine of docs/hybrid.md; never timed, so runs stay
+  // deterministic), while the old system keeps stepping; the new one is
+  // swapped in before the solve of the frame that finishes it, with the state
+  // carried over. A change within the budget is made in its own frame, as
+  // with 0 (every change at once). Changes that cannot wait are made at once
+  // whatever the budget: after a cut, a new hold or a prestretch, in static
+  // solves and setRegion, and for LR a load outside the region (it has no
+  // centerline to carry the load meanwhile; the hybrid's does).
+  double change_budget_us = 800.0;
 };
 
 struct RegionReport {
@@ -47,7 +58,11 @@ struct RegionReport {
   int components = 0;     // disjoint regions
   int rebuilds = 0;       // since construction
   bool rebuilt_this_step = false;
-  double rebuild_us = 0.0;  // wall time of the last rebuild (ordering, pattern, factorisation)
+  // Wall time of the last rebuild: building the sub-system and its pattern; for
+  // a change spread over frames, its slices summed (analysis and factorisation
+  // included), made in frames that also stepped the old system.
+  double rebuild_us = 0.0;
+  int rebuild_frames = 0;   // frames the last change was spread over (1: made at once)
 };
 
 class LocalizedBody {
@@ -83,6 +98,13 @@ class LocalizedBody {
   // solve runs; a node that is not (pinned, or an LR boundary vertex) enters
   // with its fixed position. The springs join the coupled system.
   StepReport step(double dt, std::span<const ContactSpring> springs);
+
+  // A region change under way (LocalizationDef::change_budget_us), and its
+  // remaining slices done now, then the swap, without stepping (tests; a caller
+  // about to snapshot). `dt` and `springs` are those of the next step, for
+  // which the factorisation is made.
+  bool regionChangePending() const;
+  void completeRegionChange(double dt, std::span<const ContactSpring> springs = {});
 
   // Static equilibrium of the current region set under the current loads
   // (regions are first made to cover every load). Returns the relative residual.

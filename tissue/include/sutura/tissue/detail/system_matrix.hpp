@@ -78,7 +78,7 @@ class SystemMatrix {
   std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q, -1 for an unused node
   std::vector<std::uint8_t> pinned_;
   std::vector<std::pair<int, int>> extra_;  // sorted, first < second
-  std::vector<int> count_, rows_, fill_;  // pattern scratch, kept for the next reset
+  std::vector<int> count_, rows_, fill_, pos_;  // pattern scratch, kept for the next reset
 };
 
 // Sparse block Cholesky of a SystemMatrix in 3x3 node blocks, A = G G^T with
@@ -95,9 +95,24 @@ class BlockLdlt {
  public:
   // Ordering and symbolic factor of `a`'s pattern.
   void analyze(const SystemMatrix& a);
+  // The same in two parts (for work spread over frames): the ordering, then
+  // the symbolic factor, both of the same pattern.
+  void analyzeOrdering(const SystemMatrix& a);
+  void analyzeSymbolic(const SystemMatrix& a);
   // Numeric factor of `a` (same pattern as analyzed). False if a pivot block
   // is not positive definite (the system matrices here are SPD).
   bool factorize(const SystemMatrix& a);
+  // The same factorisation in slices, so that it can be spread over frames:
+  // beginFactorize(), then continueFactorize() until it returns kDone (or
+  // kFailed). Each call factors rows in order until about `updates` 3x3 block
+  // operations (as counted by factorUpdates) are spent (at least one row). `a` must not change
+  // between the slices; factorized() is true only after the last one.
+  enum class Progress { kMore, kDone, kFailed };
+  void beginFactorize();
+  Progress continueFactorize(const SystemMatrix& a, std::int64_t updates);
+  // Block operations still to do in the factorisation under way (all of
+  // factorUpdates() right after beginFactorize).
+  std::int64_t remainingUpdates() const;
   // x <- A^-1 x.
   void solveInPlace(Eigen::Ref<Eigen::VectorXd> x) const;
   // out = A^-1 b (out may not alias b).
@@ -109,16 +124,15 @@ class BlockLdlt {
   bool factorized() const { return factorized_; }
   int nodes() const { return n_; }
   std::int64_t factorBlocks() const { return static_cast<std::int64_t>(l_row_.size()); }
-  // 3x3 block multiply-subtracts in one factorisation (its cost, ~27 FMA each).
-  std::int64_t factorUpdates() const {
-    std::int64_t u = 0;
-    for (std::size_t p = 0; p < r_column_.size(); ++p) u += r_slot_[p] - l_begin_[r_column_[p]];
-    return u;
-  }
+  // 3x3 block operations in one factorisation (its cost, ~27 FMA each): the
+  // multiply-subtracts, plus per entry its triangular solve and per row its pivot.
+  std::int64_t factorUpdates() const { return row_updates_.empty() ? 0 : row_updates_.back(); }
 
  private:
   int n_ = 0;
   bool analyzed_ = false, factorized_ = false;
+  int next_row_ = 0;                   // the next row continueFactorize factors
+  std::vector<std::int64_t> row_updates_;  // per row k: block updates up to row k (prefix sums; size n + 1)
   std::vector<int> perm_, iperm_;  // perm_[new] = old node, iperm_[old] = new
   std::vector<int> parent_, visited_;
   std::vector<int> l_begin_, l_row_;   // strictly lower G by block columns (new indices)
