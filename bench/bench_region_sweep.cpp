@@ -185,6 +185,8 @@ std::string fixed(double v, int digits) {
 // 10 mm/s from z = 20 mm, shared linearly between the two nearest even rings
 // (tests/tissue/test_localized_body.cpp steps the same load for its energy
 // check). LocalizedBody is stepped directly, fast implicit, 1 ms frames.
+constexpr double kSpreadBudget = 800.0;  // µs of estimated work a frame (LocalizationDef::change_budget_us)
+
 struct Sliding {
   bench::FrameStats frames;
   double change_max = 0.0;  // µs, largest frame that finished a region change (its swap)
@@ -345,8 +347,13 @@ int main(int argc, char** argv) {
     tissue::LocalizationDef five;
     five.initial_radius = 5e-3;
     five.growth_step = 0.0;
-    const std::pair<const char*, tissue::LocalizationDef> policies[] = {{"grow 4 to 16 mm (default)", tissue::LocalizationDef{}},
-                                                                        {"fixed 5 mm", five}};
+    tissue::LocalizationDef grow_spread, five_spread = five;
+    grow_spread.change_budget_us = five_spread.change_budget_us = kSpreadBudget;
+    const std::pair<const char*, tissue::LocalizationDef> policies[] = {
+        {"grow 4 to 16 mm (default), changes at once", tissue::LocalizationDef{}},
+        {"grow 4 to 16 mm (default), changes spread", grow_spread},
+        {"fixed 5 mm, changes at once", five},
+        {"fixed 5 mm, changes spread", five_spread}};
     for (const auto& [label, ldef] : policies) {
       std::vector<double> median, p99, max, change_max, over;
       Sliding first;
@@ -411,9 +418,11 @@ int main(int argc, char** argv) {
       << "\n## Sliding load\n\n"
       << "The Hybrid issue's sliding load: 20 mN along -x on the line of vertex 0 of the even rings, moving 20 mm "
          "along the axis at 10 mm/s (2000 frames), shared linearly between the two nearest even rings; the hybrid "
-         "with fast implicit, LocalizedBody stepped directly (no World), the default region-change budget ("
-      << fixed(tissue::LocalizationDef{}.change_budget_us, 0)
-      << " µs of estimated work a frame). Timing columns: medians over " << runs
+         "with fast implicit, LocalizedBody stepped directly (no World). Changes at once: change_budget_us 0 (the "
+         "default); spread: change_budget_us "
+      << fixed(kSpreadBudget, 0)
+      << " (a new or released region built and factored in slices of that much estimated work a frame; growth is "
+         "made at once either way). Timing columns: medians over " << runs
       << " runs; region changes and energy from the first run. ΔE: the largest change of elastic plus kinetic energy "
          "across one frame from frame 200 on, over the frames that finished a region change and over the others "
          "(the load does work every frame), and their ratio.\n\n"

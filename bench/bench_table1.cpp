@@ -61,6 +61,13 @@ tissue::LocalizationDef fixedRegions(double radius) {
   return d;
 }
 
+// The same, with region changes spread over frames (LocalizationDef::change_budget_us).
+tissue::LocalizationDef spreadRegions(double radius, double budget_us) {
+  tissue::LocalizationDef d = fixedRegions(radius);
+  d.change_budget_us = budget_us;
+  return d;
+}
+
 tissue::LocalizationDef everyVertex() {
   tissue::LocalizationDef d;
   d.simulate_all = true;
@@ -193,7 +200,8 @@ int main(int argc, char** argv) {
   const std::vector<Variant> variants = {{ModelKind::kSurface, "surface", {}},
                                          {ModelKind::kLocalized, "LR", {}},
                                          {ModelKind::kHybrid, "hybrid", {}},
-                                         {ModelKind::kHybrid, "hybrid, 5 mm regions", fixedRegions(5e-3)}};
+                                         {ModelKind::kHybrid, "hybrid, 5 mm regions", fixedRegions(5e-3)},
+                                         {ModelKind::kHybrid, "hybrid, 5 mm regions, changes spread", spreadRegions(5e-3, 800.0)}};
 
   // Per load case (LF then GF, each force): the full surface model's static
   // positions, and per localized model its fully simulated static solution and
@@ -329,7 +337,10 @@ int main(int argc, char** argv) {
       << "- model error: 1 mN across the mid-span ring against the thin-walled tube (Timoshenko " << timoshenko * 1e3 << " mm).\n"
       << "- hybrid, 5 mm regions: the same hybrid model and calibration with fixed regions (initial_radius 5 mm, "
          "growth_step 0): one region per loaded vertex, built on the first frame and never grown (docs/results/region_sweep.md "
-         "chose the size). Its fully simulated reference is the hybrid's.\n"
+         "chose the size). Its fully simulated reference is the hybrid's. **Changes spread**: the same regions with "
+         "change_budget_us 800: a region change is built and factored in slices of about 800 µs of estimated work a "
+         "frame while the old system steps (before the first region, the centerline alone, carrying the loads), "
+         "then swapped in (docs/hybrid.md, \"Region changes spread over frames\").\n"
       << "- mid-span vs full model (LR and hybrid): static; the mean displacement of the mid-span ring's vertices (ring "
       << kMidRing << ") along the load against the full surface model's. The Hybrid issue's target is under GF, within 10%.\n"
       << "- outside-region motion (LR and hybrid): static; the summed displacement of the free vertices outside every "

@@ -110,16 +110,18 @@ TEST(LocalizedBody, HybridUnderGlobalLoadMatchesTheFullModel) {
   EXPECT_NEAR(d_hybrid / midSpan(hybrid_all.positions()), 1.0, 0.10);
 }
 
-TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
+// 20 mN sliding 20 mm along the axis at 10 mm/s on the line of vertex k = 0
+// of every ring, shared linearly between the two nearest rings so it moves
+// smoothly: the region follows it, with no energy jump at a region change.
+void slideLoadAndCheckEnergy(const LocalizationDef& ldef, int min_rebuilds, int* spread_changes) {
   const Vessel& v = vessel();
-  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, LocalizationDef{}, IntegratorDef{});
-  // 20 mN sliding 20 mm along the axis at 10 mm/s on the line of vertex k = 0
-  // of every ring, shared linearly between the two nearest rings so it moves smoothly.
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, ldef, IntegratorDef{});
   const double speed = 10e-3, dt = 1e-3, spacing = v.def.length / (v.def.rings - 1);
   const double z0 = 20e-3;
   std::vector<double> energy;
   std::vector<bool> rebuilt;
   int rebuilds = 0;
+  *spread_changes = 0;
   for (int f = 0; f < 2000; ++f) {
     const double z = z0 + speed * (f + 1) * dt;
     const int ring = static_cast<int>(std::floor(z / spacing));
@@ -134,10 +136,11 @@ TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
     energy.push_back(hybrid.elasticEnergy() + hybrid.kineticEnergy());
     rebuilt.push_back(hybrid.regionReport().rebuilt_this_step);
     rebuilds += hybrid.regionReport().rebuilt_this_step;
+    *spread_changes += hybrid.regionReport().rebuilt_this_step && hybrid.regionReport().rebuild_frames > 1;
   }
-  // The region moved with the load: its vertex set changed many times, and the
-  // loaded vertices at the end are inside it.
-  EXPECT_GT(rebuilds, 5);
+  // The region moved with the load: its vertex set changed several times, and
+  // the loaded vertices at the end are inside it.
+  EXPECT_GE(rebuilds, min_rebuilds);
   std::vector<std::uint8_t> in(v.mesh.vertexCount(), 0);
   for (int i : hybrid.regionVertices()) in[i] = 1;
   EXPECT_TRUE(in[40 * v.def.around] || in[38 * v.def.around]);
@@ -148,8 +151,27 @@ TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
     const double d = std::abs(energy[f] - energy[f - 1]);
     (rebuilt[f] ? at_rebuild : ordinary) = std::max(rebuilt[f] ? at_rebuild : ordinary, d);
   }
-  std::printf("sliding load: %d rebuilds; max |dE| per frame %.3e J ordinary, %.3e J at rebuilds\n", rebuilds, ordinary, at_rebuild);
+  std::printf("sliding load: %d rebuilds (%d spread over frames); max |dE| per frame %.3e J ordinary, %.3e J at rebuilds\n",
+              rebuilds, *spread_changes, ordinary, at_rebuild);
   EXPECT_LE(at_rebuild, 3.0 * ordinary + 1e-12);
+}
+
+TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
+  int spread = 0;
+  slideLoadAndCheckEnergy(LocalizationDef{}, 6, &spread);
+  EXPECT_EQ(spread, 0);  // the default makes every change at once
+}
+
+// The same with fixed 5 mm regions whose changes are spread over frames: the
+// load meanwhile acts through the centerline, and the swap adds no jump.
+TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithSpreadChanges) {
+  LocalizationDef spread_def;
+  spread_def.initial_radius = 5e-3;
+  spread_def.growth_step = 0.0;
+  spread_def.change_budget_us = 300.0;
+  int spread = 0;
+  slideLoadAndCheckEnergy(spread_def, 3, &spread);
+  EXPECT_GE(spread, 3);  // each change took more than one frame
 }
 
 // Held vertices (incision lips, punctures) are simulated whatever the loads do,
@@ -348,6 +370,7 @@ TEST(LocalizedBody, RegionChangeWithinTheBudgetIsMadeInItsFrame) {
   LocalizationDef fixed;
   fixed.initial_radius = 3e-3;
   fixed.growth_step = 0.0;
+  fixed.change_budget_us = 800.0;
   LocalizationDef unbounded = fixed;
   unbounded.change_budget_us = 0.0;
   IntegratorDef fast;

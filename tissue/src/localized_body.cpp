@@ -709,7 +709,10 @@ struct LocalizedBody::Impl {
       radius += ldef.growth_step;
       std::vector<int> target = ballAround(now, radius);
       target.insert(target.end(), active.region.begin(), active.region.end());
-      changeRegion(std::move(target), false);
+      // Growth is made at once: it answers the boundary moving now, and made
+      // late the boundary tethers hold the wall meanwhile (measured with the
+      // default policy, LF 20 mN: settling went from 42 frames to more than 60).
+      changeRegion(std::move(target), true);
     } else if (release) {
       if (now.empty()) radius = ldef.initial_radius;
       changeRegion(std::move(keep), false);

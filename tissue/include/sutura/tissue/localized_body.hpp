@@ -40,17 +40,22 @@ struct LocalizationDef {
   double release_tolerance = 1.0e-6;  // m
   int check_interval = 5;           // frames between growth / release checks
   bool simulate_all = false;        // every vertex in one region: the localization-free reference
-  // A region change (a new, grown or released region) is built and factored
-  // in slices of about this much work per frame, estimated from its size
-  // (µs on the machine of docs/hybrid.md; never timed, so runs stay
+  // A region change (a new region for a load, a release) is built and
+  // factored in slices of about this much work per frame, estimated from its
+  // size (µs on the machine of docs/hybrid.md; never timed, so runs stay
   // deterministic), while the old system keeps stepping; the new one is
   // swapped in before the solve of the frame that finishes it, with the state
   // carried over. A change within the budget is made in its own frame, as
   // with 0 (every change at once). Changes that cannot wait are made at once
-  // whatever the budget: after a cut, a new hold or a prestretch, in static
-  // solves and setRegion, and for LR a load outside the region (it has no
-  // centerline to carry the load meanwhile; the hybrid's does).
-  double change_budget_us = 800.0;
+  // whatever the budget: growth (it answers the boundary's motion now), after
+  // a cut, a new hold or a prestretch, in static solves and setRegion, and for
+  // LR a load outside the region (it has no centerline to carry the load
+  // meanwhile; the hybrid's does). Off by default: spread, a new region lands
+  // a few frames late (its loads on the centerline meanwhile), which moved the
+  // default policy's GF localization error at 50 ms by 0.4 points and its
+  // settling from 40 to 45 frames (docs/hybrid.md); 800 bounds every spread
+  // change of Table 1's 5 mm regions.
+  double change_budget_us = 0.0;
 };
 
 struct RegionReport {
