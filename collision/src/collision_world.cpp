@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -74,11 +75,17 @@ using Clock = std::chrono::steady_clock;
 double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
 using Bvh = fcl::BVHModel<fcl::AABBd>;
+// Spare tree vertices per patch: a cut re-points a patch's triangles onto at most a
+// few new (duplicated) vertices at a time; when they run out the patch is rebuilt.
+constexpr int kSpareSlots = 4;
 
 struct Patch {
   std::vector<int> triangles;  // global ids, ascending
   std::vector<int> tree_triangles;  // global ids in the FCL tree's primitive order
   std::vector<int> vertices;   // global ids; position = the vertex's id in the FCL tree
+  // The last free_slots entries of `vertices` are spare tree vertices no triangle uses
+  // (a copy of vertices[0]): a cut's duplicate takes one without a new tree.
+  int free_slots = 0;
   std::unique_ptr<Bvh> bvh;    // over the patch's triangles in local vertex ids
   std::uint64_t fitted_to = 0;  // positions revision the FCL tree was last fitted to
   std::uint64_t revision = 0;   // bumped on each rebuild
@@ -302,15 +309,21 @@ struct CollisionWorld::Impl {
     }
   }
 
-  Aabb vertexBounds(const Patch& patch) const {
+  static Aabb boundsIn(const Points3& p, const Patch& patch) {
     Aabb b{Vec3::Constant(std::numeric_limits<double>::infinity()),
            Vec3::Constant(-std::numeric_limits<double>::infinity())};
     for (int v : patch.vertices) {
-      b.lo = b.lo.cwiseMin(p_WV.col(v));
-      b.hi = b.hi.cwiseMax(p_WV.col(v));
+      b.lo = b.lo.cwiseMin(p.col(v));
+      b.hi = b.hi.cwiseMax(p.col(v));
     }
     return b;
   }
+  Aabb vertexBounds(const Patch& patch) const { return boundsIn(p_WV, patch); }
+  Aabb referenceBounds(const Patch& patch) const { return boundsIn(ref, patch); }
+
+  bool appendOnly(const TopologyRemap& remap, int nv, int nt) const;
+  bool repoint(Patch& patch, const std::vector<int>& changed, const std::vector<Triangle>& old_triangles);
+  RemapResult applyAppendOnly(const TopologyRemap& remap, const Points3& p_WV, const std::vector<Triangle>& triangles);
 
   // (Re)builds a patch's vertex list, FCL tree and box from its triangle list.
   void rebuild(Patch& patch) {
@@ -319,8 +332,10 @@ struct CollisionWorld::Impl {
     for (int t : patch.triangles) vs.insert(vs.end(), triangles[t].begin(), triangles[t].end());
     std::sort(vs.begin(), vs.end());
     vs.erase(std::unique(vs.begin(), vs.end()), vs.end());
-    std::vector<fcl::Vector3d> points(vs.size());
-    for (std::size_t i = 0; i < vs.size(); ++i) points[i] = p_WV.col(vs[i]);
+    const std::size_t used = vs.size();
+    std::vector<fcl::Vector3d> points(used + kSpareSlots);
+    for (std::size_t i = 0; i < used; ++i) points[i] = p_WV.col(vs[i]);
+    for (int k = 0; k < kSpareSlots; ++k) points[used + k] = points[0];
     std::vector<fcl::Triangle> local;
     local.reserve(patch.triangles.size());
     patch.tree_triangles = patch.triangles;
@@ -331,6 +346,8 @@ struct CollisionWorld::Impl {
       }
       local.emplace_back(l[0], l[1], l[2]);
     }
+    vs.insert(vs.end(), kSpareSlots, vs[0]);
+    patch.free_slots = kSpareSlots;
     patch.bvh = std::make_unique<Bvh>();
     patch.bvh->beginModel(static_cast<int>(local.size()), static_cast<int>(points.size()));
     patch.bvh->addSubModel(points, local);
@@ -338,7 +355,9 @@ struct CollisionWorld::Impl {
     patch.fitted_to = positions_revision;
     patch.exact_at = 0;
     ++patch.revision;
-    patch.ref_box = vertexBounds(patch);
+    // From the reference positions, like every other patch's box: the refit's drift
+    // bound is measured from them (ref must cover every vertex here).
+    patch.ref_box = referenceBounds(patch);
     if (patch.alive) {
       broad.moveProxy(patch.proxy, patch.ref_box.inflated(inflation));
     } else {
@@ -617,6 +636,182 @@ void CollisionWorld::step(const Points3& p_WV, std::span<const ToolShape> tools,
   out.profile.broad_phase_s = seconds(t1, t2);
 }
 
+// A cut's usual table (the incision's: tissue/incision.hpp): every old vertex and
+// triangle keeps its id and vertices are only appended. Two compare loops decide it.
+bool CollisionWorld::Impl::appendOnly(const TopologyRemap& remap, int nv, int nt) const {
+  const int old_nv = static_cast<int>(p_WV.cols());
+  const int old_nt = static_cast<int>(triangles.size());
+  if (nv < old_nv || nt != old_nt) return false;
+  // Branch-free OR-reductions: they vectorise, an early-exit loop does not.
+  int diff = 0;
+  for (int v = 0; v < old_nv; ++v) diff |= remap.vertex_new_of_old[v] ^ v;
+  for (int t = 0; t < old_nt; ++t) diff |= remap.triangle_new_of_old[t] ^ t;
+  return diff == 0;
+}
+
+// The append-only remap, incrementally: only the patches holding a changed triangle
+// are rebuilt (vertex list, FCL tree, proxy); every other patch, proxy and the
+// broad-phase tree stay as they are. The reference positions the proxies were fitted
+// to are kept (new vertices take their current position as reference), and the
+// drift of the cut's positions from them becomes the last refit's drift, so the next
+// refit's motion bound (see refit) stays exact without the rebase of every patch the
+// general path ends with. The remaining O(mesh) work is two compare loops, one fused
+// drift/finiteness/copy scan of the positions and one copy of them.
+// A patch whose triangles keep their ids but some now use new (duplicated) vertices:
+// the triangles are re-pointed in the FCL tree without rebuilding it. A new vertex
+// takes a spare tree vertex, given the fitted position of the corner it replaces, so
+// every leaf box still bounds its triangle's fitted corners and the tree stays valid;
+// the next query refits it if the new vertex has drifted past cull_slack (fit()).
+// Returns false (nothing changed) when the patch has too few spare vertices.
+bool CollisionWorld::Impl::repoint(Patch& patch, const std::vector<int>& changed,
+                                   const std::vector<Triangle>& old_triangles) {
+  struct Edit {
+    int leaf, corner, local;
+  };
+  Edit edits[3 * 8];
+  int n_edits = 0, slots = patch.free_slots;
+  std::vector<int>& vs = patch.vertices;
+  const int first_free = static_cast<int>(vs.size()) - patch.free_slots;
+  std::pair<int, int> added[kSpareSlots];  // (global id, slot) taken in this call
+  int n_added = 0;
+  for (std::size_t k = 0; k < changed.size(); ++k) {
+    const int t = changed[k];
+    const int leaf = static_cast<int>(std::find(patch.tree_triangles.begin(), patch.tree_triangles.end(), t) -
+                                      patch.tree_triangles.begin());
+    if (leaf == static_cast<int>(patch.tree_triangles.size())) {
+      throw std::logic_error("CollisionWorld: triangle " + std::to_string(t) + " is not in its patch's tree");
+    }
+    for (int c = 0; c < 3; ++c) {
+      const int g = triangles[t][c];
+      if (g == old_triangles[k][c]) continue;
+      int l = static_cast<int>(std::find(vs.begin(), vs.begin() + first_free, g) - vs.begin());
+      if (l == first_free) {
+        l = -1;
+        for (int a = 0; a < n_added; ++a)
+          if (added[a].first == g) l = added[a].second;
+        if (l < 0) {
+          if (slots == 0 || n_edits == 3 * 8) return false;
+          l = first_free + (patch.free_slots - slots);
+          --slots;
+          added[n_added++] = {g, l};
+        }
+      }
+      if (n_edits == 3 * 8) return false;
+      edits[n_edits++] = {leaf, c, l};
+    }
+  }
+  // Committed: the spare slots taken, their fitted positions, the leaves' corners.
+  fcl::Vector3d* fitted = patch.bvh->vertices;
+  fcl::Triangle* leaves = patch.bvh->tri_indices;
+  for (int a = 0; a < n_added; ++a) vs[added[a].second] = added[a].first;
+  for (int e = 0; e < n_edits; ++e) {
+    const Edit& ed = edits[e];
+    const int old_local = static_cast<int>(leaves[ed.leaf][ed.corner]);
+    if (ed.local >= first_free) fitted[ed.local] = fitted[old_local];
+    leaves[ed.leaf][ed.corner] = static_cast<std::size_t>(ed.local);
+  }
+  patch.free_slots = slots;
+  patch.exact_at = 0;
+  ++patch.revision;
+  return true;
+}
+
+RemapResult CollisionWorld::Impl::applyAppendOnly(const TopologyRemap& remap, const Points3& p_new,
+                                                  const std::vector<Triangle>& tris) {
+  const int old_nv = static_cast<int>(p_WV.cols());
+  const int nv = static_cast<int>(p_new.cols());
+  const int nt = static_cast<int>(tris.size());
+  // Checks before any change, as in the general path.
+  std::vector<int> changed = remap.changed_triangles;
+  std::sort(changed.begin(), changed.end());
+  changed.erase(std::unique(changed.begin(), changed.end()), changed.end());
+  for (int t : changed) {
+    if (t < 0 || t >= nt) {
+      throw InputError("TopologyRemap::changed_triangles",
+                       "triangle " + std::to_string(t) + " outside [0, " + std::to_string(nt) + ")");
+    }
+    for (int i : tris[t]) {
+      if (i < 0 || i >= nv) {
+        throw InputError("triangle " + std::to_string(t),
+                         "vertex index " + std::to_string(i) + " out of range [0, " + std::to_string(nv) + ")");
+      }
+    }
+  }
+  // Every unlisted triangle must be the old one: memcmp over the runs between the
+  // listed ones (Triangle is three ints, no padding), the cause found only on failure.
+  static_assert(sizeof(Triangle) == 3 * sizeof(int));
+  int from = 0;
+  for (std::size_t k = 0; k <= changed.size(); ++k) {
+    const int to = k < changed.size() ? changed[k] : nt;
+    if (to > from && std::memcmp(tris.data() + from, triangles.data() + from, (to - from) * sizeof(Triangle)) != 0) {
+      for (int t = from; t < to; ++t) {
+        if (tris[t] == triangles[t]) continue;
+        throw InputError("TopologyRemap", "triangle " + std::to_string(t) + " (old " + std::to_string(t) +
+                                              ") differs from its mapped old vertices but is not in changed_triangles");
+      }
+    }
+    from = to + 1;
+  }
+  // Drift of the old vertices from the reference, finiteness and the copy in one scan
+  // into the spare buffer (the step's start positions, restored if refused).
+  spare.resize(3, nv);
+  const DriftScan scan = scanDrift(p_new.data(), ref.data(), spare.data(), 3 * old_nv);
+  const auto added = p_new.rightCols(nv - old_nv);
+  if (!std::isfinite(scan.sum) || !added.allFinite()) {
+    spare = p_WV;
+    checkPositions(p_new, "applyRemap");
+  }
+  spare.rightCols(nv - old_nv) = added;
+
+  p_WV.swap(spare);
+  spare = p_WV;  // no motion until the next refit
+  ref.conservativeResize(3, nv);
+  ref.rightCols(nv - old_nv) = added;
+  last_drift = scan.max;
+  ++positions_revision;  // FCL trees check their fit before their next query
+  std::vector<Triangle> old_triangles;
+  old_triangles.reserve(changed.size());
+  for (int t : changed) {
+    old_triangles.push_back(triangles[t]);
+    triangles[t] = tris[t];
+  }
+
+  // Changed triangles by patch (patch_of is unchanged: every triangle keeps its patch).
+  std::vector<std::pair<int, int>> by_patch;  // (patch, index into changed)
+  by_patch.reserve(changed.size());
+  for (std::size_t k = 0; k < changed.size(); ++k) by_patch.emplace_back(patch_of[changed[k]], static_cast<int>(k));
+  std::sort(by_patch.begin(), by_patch.end());
+  RemapResult result;
+  std::vector<int> mine;
+  std::vector<Triangle> mine_old;
+  for (std::size_t b = 0; b < by_patch.size();) {
+    const int p = by_patch[b].first;
+    mine.clear();
+    mine_old.clear();
+    for (; b < by_patch.size() && by_patch[b].first == p; ++b) {
+      mine.push_back(changed[by_patch[b].second]);
+      mine_old.push_back(old_triangles[by_patch[b].second]);
+    }
+    Patch& patch = patches[p];
+    if (repoint(patch, mine, mine_old)) {
+      // The new vertices' reference positions may widen the patch's reference box.
+      const Aabb box = referenceBounds(patch);
+      if (!patch.ref_box.contains(box)) {
+        patch.ref_box = patch.ref_box.merged(box);
+        broad.moveProxy(patch.proxy, patch.ref_box.inflated(inflation));
+      }
+    } else {
+      rebuild(patch);
+    }
+    result.rebuilt_patches.push_back(p);
+  }
+  // A changed triangle's contacts start anew; every other keeps its id.
+  std::erase_if(live_ids, [&](const auto& entry) {
+    return std::binary_search(changed.begin(), changed.end(), static_cast<int>(entry.first & 0xffffffffu));
+  });
+  return result;
+}
+
 RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3& p_WV,
                                        const std::vector<Triangle>& triangles) {
   Impl& w = *impl_;
@@ -636,6 +831,7 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
                          std::to_string(old_nt) + " triangles");
   }
   if (nt == 0) throw InputError("CollisionWorld", "empty mesh: no triangles");
+  if (w.appendOnly(remap, nv, nt)) return w.applyAppendOnly(remap, p_WV, triangles);
   w.checkPositions(p_WV, "applyRemap");
   Impl::checkTriangles(triangles, nv);
   for (int v = 0; v < old_nv; ++v) {
@@ -692,10 +888,18 @@ RemapResult CollisionWorld::applyRemap(const TopologyRemap& remap, const Points3
         break;
       }
     }
+    // A tree vertex no triangle uses any more (left by repoint) may have been removed.
+    for (int v : w.patches[p].vertices) {
+      if (remap.vertex_new_of_old[v] == -1) {
+        affected[p] = 1;
+        break;
+      }
+    }
   }
   w.triangles = triangles;
   w.p_WV = p_WV;
   w.spare = p_WV;
+  w.ref = p_WV;  // the rebuilds below take their boxes from it; rebase() follows
   ++w.positions_revision;  // every FCL tree refits before its next query
 
   // Renumber every patch; unaffected ones keep their tree (local ids are unchanged).

@@ -379,6 +379,98 @@ TEST(CollisionWorld, RemapRebuildsOnlyAffectedPatchesAndStaysEqualToBruteForce) 
   }
 }
 
+// The incision's table (tissue/incision.hpp): every id kept, a duplicate appended,
+// the triangles on one side moved onto it, and vertices moved without a new vertex
+// list (snapped). Only the changed triangles' patches are rebuilt; the others keep
+// their trees and proxies (no rebase), and contacts equal brute force right after
+// the cut, with small motion and with motion past the broad phase's slack.
+TEST(CollisionWorld, AppendOnlyRemapRebuildsOnlyChangedPatches) {
+  const tissue::TriangleMesh mesh = tissue::makeVessel();
+  CollisionWorldDef def;
+  def.margin = 0.2e-3;
+  CollisionWorld world(mesh.vertices, mesh.triangles, def);
+  const Vec3 at(kR * std::cos(1.1), kR * std::sin(1.1), 25e-3);
+  std::vector<ToolShape> tools = probesNear(at);
+  CollisionOutput out;
+  world.step(mesh.vertices, tools, out);
+  const int nv = mesh.vertexCount();
+  int pivot = 0;
+  for (int v = 1; v < nv; ++v)
+    if ((mesh.vertices.col(v) - at).norm() < (mesh.vertices.col(pivot) - at).norm()) pivot = v;
+  Points3 p(3, nv + 1);
+  p.leftCols(nv) = mesh.vertices;
+  const Vec3 out_dir = Vec3(at.x(), at.y(), 0).normalized();
+  p.col(nv) = mesh.vertices.col(pivot) + 60e-6 * out_dir;
+  std::vector<Triangle> tris = mesh.triangles;
+  TopologyRemap remap;
+  for (int v = 0; v < nv; ++v) remap.vertex_new_of_old.push_back(v);
+  for (int t = 0; t < mesh.triangleCount(); ++t) remap.triangle_new_of_old.push_back(t);
+  std::set<int> moved_vertices;
+  for (int t = 0; t < mesh.triangleCount(); ++t) {
+    Triangle& tri = tris[t];
+    const Vec3 c = (p.col(tri[0]) + p.col(tri[1]) + p.col(tri[2])) / 3.0;
+    const bool has_pivot = tri[0] == pivot || tri[1] == pivot || tri[2] == pivot;
+    if (!has_pivot) continue;
+    for (int v : tri)
+      if (v != pivot) moved_vertices.insert(v);
+    if (c.z() <= mesh.vertices(2, pivot)) continue;
+    for (int& v : tri)
+      if (v == pivot) v = nv;
+    remap.changed_triangles.push_back(t);
+  }
+  ASSERT_GE(remap.changed_triangles.size(), 2u);
+  // Snapped: the pivot's neighbours move 0.2 mm inward (their triangles keep their lists).
+  for (int v : moved_vertices) p.col(v) -= 0.2e-3 * out_dir;
+  std::set<int> expected;
+  for (int t : remap.changed_triangles) expected.insert(world.patchOf(t));
+  std::vector<std::uint64_t> rev_before(world.patchCount());
+  for (int q = 0; q < world.patchCount(); ++q) rev_before[q] = world.patchRevision(q);
+  const std::int64_t rebases_before = world.rebases();
+
+  // Refused first: a non-finite appended vertex, then a re-wired triangle not listed.
+  Points3 bad = p;
+  bad(1, nv) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(world.applyRemap(remap, bad, tris), InputError);
+  TopologyRemap unlisted = remap;
+  unlisted.changed_triangles.pop_back();
+  EXPECT_THROW(world.applyRemap(unlisted, p, tris), InputError);
+  EXPECT_EQ(world.vertexCount(), nv);
+  world.step(mesh.vertices, tools, out);
+  expectPipelineEqualsBruteForce(out, tools, mesh.vertices, mesh.triangles, def.margin, "after refused remaps");
+
+  const RemapResult r = world.applyRemap(remap, p, tris);
+  EXPECT_EQ(std::set<int>(r.rebuilt_patches.begin(), r.rebuilt_patches.end()), expected);
+  EXPECT_TRUE(r.created_patches.empty());
+  EXPECT_TRUE(r.emptied_patches.empty());
+  EXPECT_EQ(world.rebases(), rebases_before);
+  for (int q = 0; q < world.patchCount(); ++q) {
+    if (expected.count(q)) {
+      EXPECT_GT(world.patchRevision(q), rev_before[q]);
+    } else {
+      EXPECT_EQ(world.patchRevision(q), rev_before[q]) << "patch " << q;
+    }
+  }
+  EXPECT_EQ(world.vertexCount(), nv + 1);
+  world.step(p, tools, out);
+  expectPipelineEqualsBruteForce(out, tools, p, tris, def.margin, "after the cut");
+  bool hits_copy = false;
+  for (const Contact& c : out.contacts) {
+    const Triangle& t = tris[c.triangle];
+    hits_copy = hits_copy || t[0] == nv || t[1] == nv || t[2] == nv;
+  }
+  EXPECT_TRUE(hits_copy);
+  // The copy moves away on its own, the rest drifts: small steps, then one past the
+  // slack (a rebase), each equal to brute force.
+  Points3 moved = p;
+  for (int k = 1; k <= 8; ++k) {
+    moved.col(nv) += 40e-6 * out_dir;
+    moved.row(2).array() += (k == 8 ? 1.5e-3 : 20e-6);
+    world.step(moved, tools, out);
+    expectPipelineEqualsBruteForce(out, tools, moved, tris, def.margin, "after the cut, step " + std::to_string(k));
+  }
+  EXPECT_GT(world.rebases(), rebases_before);
+}
+
 // A pure renumbering (every id reversed, nothing changed) rebuilds no patch.
 // The mesh with vertex and triangle ids reversed: a cut's remap that moves
 // nothing and re-wires no triangle.

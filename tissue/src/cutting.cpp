@@ -194,9 +194,9 @@ CutStep Cutter::afterSolve(const BladeInput& blade, std::span<const collision::C
   // Just past the edge: the wall it pushes sits a contact depth beyond it.
   const Vec3 past_edge = -(deepest + 1e-6) * spine;
 
-  auto cut = [&](const CutSheet& sheet) {
+  auto cut = [&](std::span<const CutSheet> sheets) {
     const auto t0 = std::chrono::steady_clock::now();
-    IncisionResult r = applyIncision(sheet, constants_, def_.incision, mesh, model, state, incision_);
+    IncisionResult r = applyIncision(sheets, constants_, def_.incision, mesh, model, state, incision_);
     out.edit_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     if (r.changed) {
       events.push_back(makeEvent(time, EventKind::kTopologyChanged, static_cast<int>(r.topology_version), Vec3::Zero(),
@@ -221,7 +221,7 @@ CutStep Cutter::afterSolve(const BladeInput& blade, std::span<const collision::C
       out.surface_tension = t.magnitude;
       if (t.magnitude >= def_.fracture_threshold) {
         const CutSheet sheet{shifted(blade.edge.end, def_.fracture_sheet_height * spine), shifted(blade.edge.end, past_edge)};
-        IncisionResult r = cut(sheet);
+        IncisionResult r = cut(std::span<const CutSheet>(&sheet, 1));
         if (r.changed) {
           phase_ = CutPhase::kFriction;
           ++fractures_;
@@ -237,14 +237,42 @@ CutStep Cutter::afterSolve(const BladeInput& blade, std::span<const collision::C
       }
     }
   } else if (phase_ == CutPhase::kFriction) {
-    // The whole blade face, from just past the edge to the spine: wall that
-    // crosses the blade plane inside the blade's outline is wall the edge has
-    // gone through, however the tissue moved since (the vessel springs back
-    // up around the blade after the fracture releases it).
+    // The band the edge swept this step (from where it started the step to just
+    // past where it ends), plus, at each crack tip, the blade face (from just past
+    // the edge to the spine) over a window of the edge around the tip. The wall the
+    // edge goes through crosses the band; the wall that springs back up around the
+    // blade once the fracture releases it, carrying side-wall crossings above the
+    // edge, rises beside the slit's tips, and the windows there catch it. Wall
+    // crossing the blade face elsewhere was crossed by an earlier step's band (and
+    // cut then, or refused by the quality floor), so re-examining the whole face
+    // every step found nothing new at several times the cost.
     const Mat3 R = blade.blade.X_WB.R_WT.toRotationMatrix();
     const double height = 2.0 * (R.transpose() * spine).cwiseAbs().dot(blade.blade.half_extents);
-    const CutSheet sheet{shifted(blade.edge.end, height * spine), shifted(blade.edge.end, past_edge)};
-    IncisionResult r = cut(sheet);
+    std::vector<CutSheet>& sheets = sheets_;
+    sheets.clear();
+    const Vec3 a = blade.edge.end.p_WA, b = blade.edge.end.p_WB;
+    const double len = (b - a).norm();
+    const Vec3 n = blade.edge.normal_W.normalized();
+    for (int tip : incision_.tips) {
+      if (tip < 0 || tip >= state.x.cols() || len == 0.0) continue;
+      const Vec3 p = state.x.col(tip);
+      // Window half-width: twice the tip's longest edge, so the window holds the
+      // triangles ahead of it and the ring beyond.
+      double reach = 0.0;
+      for (int t : incision_.vertex_triangles[tip])
+        for (int v : mesh.triangles[t]) reach = std::max(reach, (state.x.col(v) - p).norm());
+      reach *= 2.0;
+      if (std::abs(n.dot(p - a)) > reach) continue;  // far off the blade plane: nothing there to cut
+      const double u = (p - a).dot(b - a) / (len * len);
+      const double u0 = std::max(0.0, u - reach / len), u1 = std::min(1.0, u + reach / len);
+      if (!(u1 > u0)) continue;
+      const collision::EdgeSegment window{a + u0 * (b - a), a + u1 * (b - a)};
+      sheets.push_back({shifted(window, height * spine), shifted(window, past_edge)});
+    }
+    // Last: the first sheet's frame orders the crossings (incision.hpp), and a tip
+    // window's, spine to edge, is the whole face's.
+    sheets.push_back({blade.edge.start, shifted(blade.edge.end, past_edge)});
+    IncisionResult r = cut(sheets);
     const bool changed = r.changed;
     if (changed) out.edit = std::move(r);
     if (touching == 0 && !changed) {

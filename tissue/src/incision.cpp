@@ -6,6 +6,7 @@
 #include <limits>
 #include <numbers>
 #include <numeric>
+#include <span>
 #include <string>
 
 namespace sutura::tissue {
@@ -64,6 +65,15 @@ struct Crossing {
   int degree() const { return (next[0] >= 0) + (next[1] >= 0); }
 };
 
+// One triangle of a cut sheet: corners in W, their sheet coordinates (u along the
+// edge, w along the sweep), its normal and squared normal length.
+struct SheetTri {
+  Vec3 p[3];
+  std::array<double, 3> u, w;
+  Vec3 n;
+  double nn;
+};
+
 struct Path {
   std::vector<int> vertices;
   bool closed = false;
@@ -90,7 +100,7 @@ class Editor {
          MassSpringState& state, IncisionState& inc)
       : k_(k), def_(def), mesh_(mesh), model_(model), state_(state), inc_(inc) {}
 
-  IncisionResult run(const CutSheet& sheet);
+  IncisionResult run(std::span<const CutSheet> sheets);
 
  private:
   // --- geometry and adjacency
@@ -175,7 +185,7 @@ class Editor {
   void remakeHinge(int h);
 
   // --- stages
-  void findCrossings(const CutSheet& sheet);
+  void findCrossings(std::span<const CutSheet> sheets);
   std::vector<std::vector<int>> chains(std::vector<bool>& closed);
   int resolveCrossing(const Crossing& c);
   Quality quality(int p, const Vec3& r_new) const;
@@ -198,6 +208,8 @@ class Editor {
 
   std::vector<Crossing> crossings_;
   std::vector<std::uint8_t> outcode_;
+  std::vector<std::uint64_t> keys_;
+  std::vector<SheetTri> sheet_tris_;
   std::vector<std::uint64_t> crossing_keys_;
   std::vector<int> sheet_triangles_;  // mesh triangles with a crossed edge
   std::vector<int> touched_springs_, touched_hinges_, touched_triangles_;
@@ -243,39 +255,46 @@ void Editor::remakeHinge(int h) {
   bs.damping[h] = k_.stiffness_damping * bs.stiffness[h];
 }
 
-// Sheet triangles (A0, B0, B1) and (A0, B1, A1); an edge crosses one when its
-// ends lie on opposite sides of its plane (a point on the plane counts as the
-// positive side, so every crossing is counted exactly once) and the crossing
-// point lies inside it.
-void Editor::findCrossings(const CutSheet& sheet) {
-  const Vec3 a0 = sheet.start.p_WA, b0 = sheet.start.p_WB, a1 = sheet.end.p_WA, b1 = sheet.end.p_WB;
-  struct SheetTri {
-    Vec3 p[3];
-    std::array<double, 3> u, w;
-    Vec3 n;
-    double nn;
-  };
-  SheetTri st[2] = {{{a0, b0, b1}, {0, 1, 1}, {0, 0, 1}, Vec3::Zero(), 0.0},
-                    {{a0, b1, a1}, {0, 1, 0}, {0, 1, 1}, Vec3::Zero(), 0.0}};
-  const double scale = std::max({(b0 - a0).norm(), (b1 - a1).norm(), (a1 - a0).norm(), (b1 - b0).norm()});
-  int live = 0;
-  for (SheetTri& t : st) {
-    t.n = crossOf(t.p[0], t.p[1], t.p[2]);
-    t.nn = t.n.squaredNorm();
-    // Area below 1e-12 of the sheet's squared size: a zero-length or motionless sheet.
-    if (!(std::sqrt(t.nn) > 1e-12 * scale * scale) || scale == 0.0) t.nn = 0.0;
-    live += t.nn > 0.0;
+// Sheet triangles (A0, B0, B1) and (A0, B1, A1) of every sheet; an edge crosses one
+// when its ends lie on opposite sides of its plane (a point on the plane counts as the
+// positive side, so every crossing is counted exactly once) and the crossing point
+// lies inside it. An edge crossing several sheets (they may overlap) takes the first.
+void Editor::findCrossings(std::span<const CutSheet> sheets) {
+  std::vector<SheetTri>& st = sheet_tris_;
+  st.clear();
+  Vec3 lo = Vec3::Constant(kInf), hi = Vec3::Constant(-kInf);
+  for (const CutSheet& sheet : sheets) {
+    const Vec3 a0 = sheet.start.p_WA, b0 = sheet.start.p_WB, a1 = sheet.end.p_WA, b1 = sheet.end.p_WB;
+    SheetTri pair[2] = {{{a0, b0, b1}, {0, 1, 1}, {0, 0, 1}, Vec3::Zero(), 0.0},
+                        {{a0, b1, a1}, {0, 1, 0}, {0, 1, 1}, Vec3::Zero(), 0.0}};
+    const double scale = std::max({(b0 - a0).norm(), (b1 - a1).norm(), (a1 - a0).norm(), (b1 - b0).norm()});
+    int live = 0;
+    for (SheetTri& t : pair) {
+      t.n = crossOf(t.p[0], t.p[1], t.p[2]);
+      t.nn = t.n.squaredNorm();
+      // Area below 1e-12 of the sheet's squared size: a zero-length or motionless sheet.
+      if (!(std::sqrt(t.nn) > 1e-12 * scale * scale) || scale == 0.0) continue;
+      st.push_back(t);
+      ++live;
+    }
+    if (live == 0) continue;
+    const Vec3 pad = Vec3::Constant(1e-9 * scale);
+    lo = lo.cwiseMin(a0.cwiseMin(b0).cwiseMin(a1).cwiseMin(b1) - pad);
+    hi = hi.cwiseMax(a0.cwiseMax(b0).cwiseMax(a1).cwiseMax(b1) + pad);
   }
-  if (live == 0) return;
-  Vec3 lo = a0.cwiseMin(b0).cwiseMin(a1).cwiseMin(b1), hi = a0.cwiseMax(b0).cwiseMax(a1).cwiseMax(b1);
-  const Vec3 pad = Vec3::Constant(1e-9 * scale);
-  lo -= pad;
-  hi += pad;
+  if (st.empty()) return;
+  // Sheet coordinates with several sheets: along the first sheet's end edge and along
+  // its sweep (start edge midpoint to end edge midpoint), from its start.A.
+  const CutSheet& first = sheets.front();
+  const Vec3 origin = first.start.p_WA;
+  const Vec3 u_axis = (first.end.p_WB - first.end.p_WA).normalized();
+  const Vec3 w_axis = (first.end.p_WA + first.end.p_WB - first.start.p_WA - first.start.p_WB).normalized();
 
   const Points3& x = state_.x;
   sheet_triangles_.clear();
-  std::vector<std::uint64_t> keys;
-  // Outcodes (Cohen-Sutherland): a triangle misses the sheet's box exactly when
+  std::vector<std::uint64_t>& keys = keys_;
+  keys.clear();
+  // Outcodes (Cohen-Sutherland): a triangle misses the sheets' box exactly when
   // all three vertices are beyond the same face of it; one pass over vertices
   // and a byte AND per triangle instead of a box per triangle.
   std::vector<std::uint8_t>& code = outcode_;
@@ -301,7 +320,6 @@ void Editor::findCrossings(const CutSheet& sheet) {
     const int a = keyLo(key), b = keyHi(key);
     const Vec3 pa = x.col(a), pb = x.col(b);
     for (const SheetTri& t : st) {
-      if (t.nn == 0.0) continue;
       const double da = t.n.dot(pa - t.p[0]), db = t.n.dot(pb - t.p[0]);
       if ((da >= 0.0) == (db >= 0.0)) continue;
       const double s = da / (da - db);
@@ -315,8 +333,15 @@ void Editor::findCrossings(const CutSheet& sheet) {
       c.a = a;
       c.b = b;
       c.s = std::clamp(s, 0.0, 1.0);
-      c.u = l0 * t.u[0] + l1 * t.u[1] + l2 * t.u[2];
-      c.w = l0 * t.w[0] + l1 * t.w[1] + l2 * t.w[2];
+      if (sheets.size() == 1) {
+        c.u = l0 * t.u[0] + l1 * t.u[1] + l2 * t.u[2];
+        c.w = l0 * t.w[0] + l1 * t.w[1] + l2 * t.w[2];
+      } else {
+        // Several sheets: one frame for all, the first sheet's, so chains running
+        // from one sheet into another are ordered as on one sheet.
+        c.u = u_axis.dot(q - origin);
+        c.w = w_axis.dot(q - origin);
+      }
       crossings_.push_back(c);
       crossing_keys_.push_back(key);
       break;
@@ -928,7 +953,7 @@ void Editor::split(const std::vector<std::uint64_t>& cut) {
   result_.remap.changed_triangles.insert(result_.remap.changed_triangles.end(), changed.begin(), changed.end());
 }
 
-IncisionResult Editor::run(const CutSheet& sheet) {
+IncisionResult Editor::run(std::span<const CutSheet> sheets) {
   const int n_old = mesh_.vertexCount();
   result_.remap.vertex_new_of_old.resize(n_old);
   std::iota(result_.remap.vertex_new_of_old.begin(), result_.remap.vertex_new_of_old.end(), 0);
@@ -948,7 +973,7 @@ IncisionResult Editor::run(const CutSheet& sheet) {
 
   if (def_.report_total_energy) result_.elastic_energy_before_snap = elasticEnergy(model_, state_.x);
 
-  findCrossings(sheet);
+  findCrossings(sheets);
   std::vector<bool> closed;
   const std::vector<std::vector<int>> chain_list = chains(closed);
 
@@ -1186,6 +1211,9 @@ IncisionState makeIncisionState(const TriangleMesh& mesh, const MassSpringModel&
   inc.apex.assign(n, 0);
   for (int v = 0; v < n; ++v) inc.apex[v] = static_cast<int>(inc.vertex_triangles[v].size()) >= def.apex_valence;
   inc.on_cut.assign(n, 0);
+  // Room for the springs a long cut adds, so no edit pays for a rehash of the whole map.
+  inc.spring_of_edge.reserve(model.springs.size() + model.springs.size() / 4);
+  inc.bending_of_edge.reserve(model.bending.size());
   for (int s = 0; s < model.springs.size(); ++s) {
     inc.spring_of_edge[edgeKey(model.springs.i[s], model.springs.j[s])] = s;
   }
@@ -1213,10 +1241,25 @@ IncisionState makeIncisionState(const TriangleMesh& mesh, const MassSpringModel&
 IncisionResult applyIncision(const CutSheet& sheet, const SpringConstants& constants, const IncisionDef& def,
                              TriangleMesh& mesh, MassSpringModel& model, MassSpringState& state,
                              IncisionState& incision) {
-  requireFinite(sheet.start.p_WA, "CutSheet::start.p_WA");
-  requireFinite(sheet.start.p_WB, "CutSheet::start.p_WB");
-  requireFinite(sheet.end.p_WA, "CutSheet::end.p_WA");
-  requireFinite(sheet.end.p_WB, "CutSheet::end.p_WB");
+  return applyIncision(std::span<const CutSheet>(&sheet, 1), constants, def, mesh, model, state, incision);
+}
+
+IncisionResult applyIncision(std::span<const CutSheet> sheets, const SpringConstants& constants,
+                             const IncisionDef& def, TriangleMesh& mesh, MassSpringModel& model,
+                             MassSpringState& state, IncisionState& incision) {
+  for (std::size_t i = 0; i < sheets.size(); ++i) {
+    // One sheet keeps the plain field name; several name their index.
+    const std::string at = sheets.size() == 1 ? "CutSheet::" : "CutSheet[" + std::to_string(i) + "]::";
+    const CutSheet& sheet = sheets[i];
+    if (sheet.start.p_WA.allFinite() && sheet.start.p_WB.allFinite() && sheet.end.p_WA.allFinite() &&
+        sheet.end.p_WB.allFinite()) {
+      continue;
+    }
+    requireFinite(sheet.start.p_WA, (at + "start.p_WA").c_str());
+    requireFinite(sheet.start.p_WB, (at + "start.p_WB").c_str());
+    requireFinite(sheet.end.p_WA, (at + "end.p_WA").c_str());
+    requireFinite(sheet.end.p_WB, (at + "end.p_WB").c_str());
+  }
   validate(constants);
   validate(def);
   checkSizes(mesh, model, state, incision);
@@ -1227,7 +1270,7 @@ IncisionResult applyIncision(const CutSheet& sheet, const SpringConstants& const
     }
   }
   Editor editor(constants, def, mesh, model, state, incision);
-  return editor.run(sheet);
+  return editor.run(sheets);
 }
 
 int connectedComponents(int vertex_count, const std::vector<Triangle>& triangles, std::vector<int>& label) {

@@ -128,6 +128,7 @@ class Cutter {
   bool onLip(const Triangle& t) const;
   std::vector<int> touching_lips_;
   std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts
+  std::vector<CutSheet> sheets_;        // scratch of afterSolve: this step's sheets
   std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece  // this step's lip vertices with a positive side-contact gap
   CuttingDef def_;
   SpringConstants constants_;

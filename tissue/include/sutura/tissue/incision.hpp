@@ -22,6 +22,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -147,6 +148,17 @@ struct IncisionResult {
 IncisionResult applyIncision(const CutSheet& sheet, const SpringConstants& constants, const IncisionDef& def,
                              TriangleMesh& mesh, MassSpringModel& model, MassSpringState& state,
                              IncisionState& incision);
+// One edit along several sheets (the cutter's friction phase: the band the edge
+// swept this step plus a window of the blade face at each crack tip). Crossings of
+// all of them are linked and snapped together, as for one sheet; a mesh edge that
+// crosses several (overlapping) sheets is counted once. Chains are ordered in the
+// first sheet's frame (along its end edge, along its sweep). No sheets, or only
+// zero-area ones, is a no-op.
+// @throws InputError("CutSheet[i]::<field>", ...) when there are several sheets,
+// otherwise as above.
+IncisionResult applyIncision(std::span<const CutSheet> sheets, const SpringConstants& constants,
+                             const IncisionDef& def, TriangleMesh& mesh, MassSpringModel& model,
+                             MassSpringState& state, IncisionState& incision);
 
 // Connected components of a triangle mesh (union-find over triangle edges):
 // a label per vertex, 0..count-1 in order of the lowest vertex id.
