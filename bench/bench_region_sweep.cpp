@@ -191,6 +191,8 @@ struct Sliding {
   bench::FrameStats frames;
   double change_max = 0.0;  // µs, largest frame that finished a region change (its swap)
   int over_1ms = 0;         // frames over 1 ms
+  double cpu_max = 0.0;     // µs, the stepping thread's CPU time, largest frame
+  int cpu_over_1ms = 0;     // frames over 1 ms of CPU time
   int rebuilds = 0;
   double ordinary_de = 0.0, rebuild_de = 0.0;  // J, largest |ΔE| per frame from frame 200, by kind of frame
 };
@@ -213,9 +215,13 @@ Sliding slidingLoad(const tissue::TriangleMesh& mesh, const tissue::MassSpringMo
     body.externalForces().setZero();
     body.externalForces().col(a * vessel.around) = Vec3(-0.02 * wa, 0, 0);
     body.externalForces().col(b * vessel.around) = Vec3(-0.02 * (1 - wa), 0, 0);
+    const double cpu0 = threadCpuMicroseconds();
     const auto t0 = Clock::now();
     if (!body.step(dt).stable) break;
     us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+    const double cpu = threadCpuMicroseconds() - cpu0;
+    out.cpu_max = std::max(out.cpu_max, cpu);
+    out.cpu_over_1ms += cpu > 1000.0;
     const bool rebuilt = body.regionReport().rebuilt_this_step;
     out.rebuilds += rebuilt;
     out.over_1ms += us.back() > 1000.0;
@@ -341,8 +347,8 @@ int main(int argc, char** argv) {
 
   // The sliding load, under the default policy and fixed 5 mm regions.
   std::ostringstream sliding;
-  sliding << "| region policy | median µs | p99 µs | max µs | max µs, frames finishing a region change | frames over 1 ms | region changes | largest ΔE per frame at a change / ordinary |\n"
-          << "|---|---|---|---|---|---|---|---|\n";
+  sliding << "| region policy | median µs | p99 µs | max µs | max µs, frames finishing a region change | frames over 1 ms | CPU µs, largest frame | frames over 1 ms of CPU | region changes | largest ΔE per frame at a change / ordinary |\n"
+          << "|---|---|---|---|---|---|---|---|---|---|\n";
   {
     tissue::LocalizationDef five;
     five.initial_radius = 5e-3;
@@ -355,7 +361,7 @@ int main(int argc, char** argv) {
         {"fixed 5 mm, changes at once", five},
         {"fixed 5 mm, changes spread", five_spread}};
     for (const auto& [label, ldef] : policies) {
-      std::vector<double> median, p99, max, change_max, over;
+      std::vector<double> median, p99, max, change_max, over, cpu_max, cpu_over;
       Sliding first;
       for (int run = 0; run < runs; ++run) {
         const Sliding r = slidingLoad(mesh, surface, cal.fitted, ldef);
@@ -365,13 +371,16 @@ int main(int argc, char** argv) {
         max.push_back(r.frames.max);
         change_max.push_back(r.change_max);
         over.push_back(r.over_1ms);
+        cpu_max.push_back(r.cpu_max);
+        cpu_over.push_back(r.cpu_over_1ms);
       }
       char ratio[64];
       std::snprintf(ratio, sizeof ratio, "%.2e / %.2e J (%.2f)", first.rebuild_de, first.ordinary_de,
                     first.ordinary_de > 0 ? first.rebuild_de / first.ordinary_de : 0.0);
       sliding << "| " << label << " | " << fixed(medianOf(median), 0) << " | " << fixed(medianOf(p99), 0) << " | "
               << fixed(medianOf(max), 0) << " | " << fixed(medianOf(change_max), 0) << " | " << fixed(medianOf(over), 0)
-              << " | " << first.rebuilds << " | " << ratio << " |\n";
+              << " | " << fixed(medianOf(cpu_max), 0) << " | " << fixed(medianOf(cpu_over), 0) << " | " << first.rebuilds
+              << " | " << ratio << " |\n";
     }
   }
 
@@ -425,7 +434,8 @@ int main(int argc, char** argv) {
          "made at once either way). Timing columns: medians over " << runs
       << " runs; region changes and energy from the first run. ΔE: the largest change of elastic plus kinetic energy "
          "across one frame from frame 200 on, over the frames that finished a region change and over the others "
-         "(the load does work every frame), and their ratio.\n\n"
+         "(the load does work every frame), and their ratio. CPU µs: the stepping thread's CPU time "
+         "(CLOCK_THREAD_CPUTIME_ID); wall-time spikes without CPU time are the thread waiting for a core.\n\n"
       << sliding.str();
   std::ofstream(out_path) << doc.str();
   std::printf("%s", doc.str().c_str());
