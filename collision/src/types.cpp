@@ -17,6 +17,8 @@ const char* toString(EventKind kind) {
     case EventKind::kSliding: return "sliding";
     case EventKind::kConstraintHandover: return "constraint_handover";
     case EventKind::kKnotSeated: return "knot_seated";
+    case EventKind::kToolReleased: return "tool_released";
+    case EventKind::kToolGrasped: return "tool_grasped";
     case EventKind::kTopologyChanged: return "topology_changed";
   }
   return "unknown";

@@ -335,6 +335,21 @@ void checkTool(const ToolDef& tool, const FieldPath& where) {
       throw InputError(keys.index(i).field("orientation").str(),
                        "must be a unit quaternion [w, x, y, z] (|q| - 1 within 1e-6), got |q| = " + formatNumber(norm));
   }
+  const FieldPath grip = where.field("grip");
+  for (std::size_t i = 0; i < tool.grip.size(); ++i) {
+    const ToolDef::GripChange& g = tool.grip[i];
+    checkFinite(g.time, grip.index(i).field("time"), "s");
+    if (g.time < 0.0) throw InputError(grip.index(i).field("time").str(), "must be >= 0, got " + formatNumber(g.time) + " s");
+    if (i > 0 && !(g.time > tool.grip[i - 1].time))
+      throw InputError(grip.index(i).field("time").str(), "grip times must strictly increase, got " + formatNumber(g.time) +
+                                                              " s after " + formatNumber(tool.grip[i - 1].time) + " s");
+    // The tool starts in the hand: release first, then alternate.
+    const bool expect_grasp = i % 2 == 1;
+    if (g.grasp != expect_grasp)
+      throw InputError(grip.index(i).field("action").str(),
+                       std::string("expected \"") + (expect_grasp ? "grasp" : "release") +
+                           "\": the tool starts grasped and the actions alternate");
+  }
 }
 
 void checkScene(const SceneDef& scene, const FieldPath& root) {
@@ -630,6 +645,7 @@ constexpr EnumName<LoadDef::Profile> kProfileNames[] = {
 
 constexpr EnumName<tools::ToolKind> kToolKindNames[] = {
     {"scalpel", tools::ToolKind::kScalpel}, {"needle", tools::ToolKind::kNeedle}};
+constexpr EnumName<bool> kGripActionNames[] = {{"release", false}, {"grasp", true}};
 constexpr EnumName<tools::ToolMode> kToolModeNames[] = {
     {"kinematic", tools::ToolMode::kKinematic}, {"dynamic", tools::ToolMode::kDynamic}};
 
@@ -869,7 +885,7 @@ tools::Keyframe readKeyframe(const json& j, const std::string& where) {
 ToolDef readTool(const json& j, const std::string& where) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"kind", "mode", "keyframes", "mass", "coupling", "arc_radius", "wire_radius",
-                               "arc_fraction", "segments"});
+                               "arc_fraction", "segments", "grip"});
   ToolDef tool;
   const json* kind = Reader::find(j, "kind");
   if (!kind) throw InputError(where + "/kind", "missing required field \"kind\" (\"scalpel\" or \"needle\")");
@@ -877,7 +893,7 @@ ToolDef readTool(const json& j, const std::string& where) {
   optional(j, where, "mode", tool.mode,
            [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kToolModeNames); });
   if (tool.kind == tools::ToolKind::kScalpel) {
-    Reader::checkKindKeys(j, where, {"kind", "mode", "keyframes", "mass", "coupling"}, "a \"scalpel\" tool");
+    Reader::checkKindKeys(j, where, {"kind", "mode", "keyframes", "mass", "coupling", "grip"}, "a \"scalpel\" tool");
     optional(j, where, "mass", tool.scalpel.mass, numberIn("kg"));
     if (const json* c = Reader::find(j, "coupling")) readCoupling(*c, where + "/coupling", tool.scalpel.coupling);
   } else {
@@ -893,6 +909,23 @@ ToolDef readTool(const json& j, const std::string& where) {
   if (!keys->is_array()) throw InputError(where + "/keyframes", "expected an array of keyframes, got " + describe(*keys));
   for (std::size_t i = 0; i < keys->size(); ++i)
     tool.keyframes.push_back(readKeyframe((*keys)[i], where + "/keyframes/" + std::to_string(i)));
+  if (const json* grip = Reader::find(j, "grip")) {
+    const std::string at = where + "/grip";
+    if (!grip->is_array()) throw InputError(at, "expected an array of {\"time\", \"action\"} objects, got " + describe(*grip));
+    for (std::size_t i = 0; i < grip->size(); ++i) {
+      const json& g = (*grip)[i];
+      const std::string gi = at + "/" + std::to_string(i);
+      Reader::requireObject(g, gi);
+      Reader::checkKeys(g, gi, {"time", "action"});
+      ToolDef::GripChange change;
+      if (!Reader::find(g, "time")) throw InputError(gi + "/time", "missing required field \"time\"");
+      if (!Reader::find(g, "action")) throw InputError(gi + "/action", "missing required field \"action\" (\"release\" or \"grasp\")");
+      optional(g, gi, "time", change.time, numberIn("s"));
+      optional(g, gi, "action", change.grasp,
+               [](const json& v, const std::string& w) { return Reader::enumValue(v, w, kGripActionNames); });
+      tool.grip.push_back(change);
+    }
+  }
   return tool;
 }
 

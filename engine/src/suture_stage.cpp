@@ -135,11 +135,18 @@ void SutureStage::finish(World::Impl& w) {
     World::Impl::ToolSlot& slot = w.tool_slots[needle_slot_[k]];
     if (k == 0)
       for (const tissue::ContactForce& c : slot.loads) contacts_on_needle -= c.force_W;
-    tissue::ContactForce friction;
-    friction.tool_feature = needle_slot_[k];
-    friction.force_W = -piercing_.friction_on_needle_W[k];
-    friction.point_W = shaft_W_[k].back();
-    if (friction.force_W.squaredNorm() > 0.0) slot.loads.push_back(friction);
+    // The holes' friction, each where it acts on the shaft and with its damping, so a
+    // released or dynamic needle takes it implicitly (its 20 N s/m slope at rest on
+    // 17 mg is far past an explicit step's limit).
+    for (const tissue::PiercingState::ShaftFriction& fr : piercing_.friction_loads) {
+      if (fr.needle != static_cast<int>(k)) continue;
+      tissue::ContactForce friction;
+      friction.tool_feature = needle_slot_[k];
+      friction.force_W = -fr.on_needle_W;
+      friction.point_W = fr.point_W;
+      friction.damping_W = fr.damping_W;
+      slot.loads.push_back(friction);
+    }
     if (k == 0 && thread_model_ && out_.thread_on_needle_W.squaredNorm() > 0.0) {
       tissue::ContactForce pull;
       pull.tool_feature = needle_slot_[0];

@@ -118,6 +118,19 @@ void World::setUserLoad(int vertex, const Vec3& force_W) {
 
 void World::clearUserLoads() { impl_->user_loads.clear(); }
 
+namespace {
+const World::Impl::ToolSlot& toolSlot(const World::Impl& w, int tool, const char* where) {
+  if (tool < 0 || tool >= static_cast<int>(w.tool_slots.size()))
+    throw InputError(where, "tool " + std::to_string(tool) + " out of range: the scene has " +
+                                std::to_string(w.tool_slots.size()) + " tools");
+  return w.tool_slots[tool];
+}
+}  // namespace
+
+void World::releaseTool(int tool) { impl_->tool_world->release(toolSlot(*impl_, tool, "releaseTool.tool").id); }
+void World::graspTool(int tool) { impl_->tool_world->grasp(toolSlot(*impl_, tool, "graspTool.tool").id); }
+bool World::toolGrasped(int tool) const { return impl_->tool_world->grasped(toolSlot(*impl_, tool, "toolGrasped.tool").id); }
+
 ForceReadout World::forces() const {
   const Impl& w = *impl_;
   ForceReadout out;

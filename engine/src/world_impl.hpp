@@ -258,12 +258,26 @@ struct World::Impl {
   }
 
   // Stage "tools": the tools step with the last step's tissue reaction as loads.
+  std::vector<std::size_t> next_grip;  // per tool: its next scripted grip change
   void stepTools() {
+    if (next_grip.size() != tool_slots.size()) next_grip.assign(tool_slots.size(), 0);
+    for (std::size_t i = 0; i < tool_slots.size(); ++i) {
+      const std::vector<ToolDef::GripChange>& grip = scene.tools[i].grip;
+      // A change at time t applies to the first step starting at t or later; the
+      // slack absorbs the round-off of summed time steps.
+      while (next_grip[i] < grip.size() && grip[next_grip[i]].time <= state.time + 1e-9 * scene.time_step) {
+        if (grip[next_grip[i]].grasp) tool_world->grasp(tool_slots[i].id);
+        else tool_world->release(tool_slots[i].id);
+        ++next_grip[i];
+      }
+    }
     for (ToolSlot& slot : tool_slots) {
       for (const tissue::ContactForce& c : slot.loads)
-        tool_world->addLoad(slot.id, {-c.force_W, c.point_W, Vec3::Zero(), c.stiffness_W});
+        tool_world->addLoad(slot.id, {-c.force_W, c.point_W, Vec3::Zero(), c.stiffness_W, c.damping_W});
     }
     tool_world->step();
+    // The tools' own events (a grasp or release, a coupling that failed and rolled back).
+    events.insert(events.end(), tool_world->events().begin(), tool_world->events().end());
   }
 
   // Stage "collision": tool shapes swept over the step against the tissue now.

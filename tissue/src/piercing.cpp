@@ -110,6 +110,7 @@ void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points
                       std::span<const ShaftView> needles, Points3& f, std::vector<ContactSpring>& holds,
                       std::vector<int>& hold_feature) {
   for (Vec3& fr : state.friction_on_needle_W) fr.setZero();
+  state.friction_loads.clear();
   for (const TissuePuncture& p : state.punctures) {
     if (p.needle < 0) continue;
     const ShaftView& n = needles[p.needle];
@@ -122,6 +123,10 @@ void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points
     const Vec3 on_tissue = (def.friction * u / std::sqrt(u * u + def.friction_speed * def.friction_speed)) * t;
     for (int k = 0; k < 3; ++k) f.col(p.nodes[k]) += p.weights[k] * on_tissue;
     state.friction_on_needle_W[p.needle] -= on_tissue;
+    // d/du of F u / sqrt(u^2 + u0^2) is F u0^2 / (u^2 + u0^2)^(3/2) >= 0, along t.
+    const double s2 = u * u + def.friction_speed * def.friction_speed;
+    const double slope = def.friction * def.friction_speed * def.friction_speed / (s2 * std::sqrt(s2));
+    state.friction_loads.push_back({p.needle, q.point_W, -on_tissue, slope * (t * t.transpose())});
     if (def.hold_stiffness <= 0.0) continue;
     Vec3 axes[2];
     transverseAxes(t, axes[0], axes[1]);

@@ -71,6 +71,7 @@ ImplicitStepResult implicitStep(const ImplicitStepInput& in) {
     f += J_Q.transpose() * load.force_W;
     f.tail<3>() += load.torque_W;
     K += J_Q.transpose() * load.stiffness_W * J_Q;
+    D += J_Q.transpose() * load.damping_W * J_Q;
   }
 
   const Mat6 A = M + in.dt * D + in.dt * in.dt * K;

@@ -23,6 +23,7 @@ struct LoadNow {
   Vec3 p_WQ = Vec3::Zero();      // m, its point now
   Vec3 torque_W = Vec3::Zero();  // N m, free couple
   Mat3 stiffness_W = Mat3::Zero();  // N/m, dF/dp_Q = -stiffness_W
+  Mat3 damping_W = Mat3::Zero();    // N s/m, dF/dv_Q = -damping_W (force_W at the current velocity)
 };
 
 struct ImplicitStepInput {

@@ -121,6 +121,11 @@ struct Tool {
   std::optional<Trajectory> trajectory;
   DeviceInput device;
 
+  // The hand: a grasped tool's target is the source's pose (the hand) times X_HT.
+  bool grasped = true;
+  Pose X_HT;        // grip offset, identity until a regrasp
+  Pose X_WH;        // the hand's pose at the end of the last step
+
   Pose X_WT;        // now
   Pose X_WT_start;  // at the start of the last step
   Pose target;      // where the last step went
@@ -128,6 +133,9 @@ struct Tool {
   Vec3 w_W = Vec3::Zero();
   std::vector<ExternalLoad> pending;
   ToolWrenches wrenches;
+
+  // Integrated as a rigid body (Bullet dynamic) rather than placed on its target.
+  bool freeBody() const { return mode == ToolMode::kDynamic || !grasped; }
 };
 
 struct Slot {
@@ -178,6 +186,13 @@ detail::ImplicitStepInput couplingInput(const Tool& t, const Pose& X_WB, const b
   return in;
 }
 
+// A released tool: the same implicit rigid-body step with the coupling removed
+// (gravity and the loads stay).
+void freeOfCoupling(detail::ImplicitStepInput& in) {
+  in.k_linear = in.d_linear = in.k_angular = 0.0;
+  in.D_angular_W.setZero();
+}
+
 Vec3 loadForceAt(const ExternalLoad& load, const Vec3& p_WQ) {
   return load.force_W - load.stiffness_W * (p_WQ - load.p_WQ);
 }
@@ -195,6 +210,7 @@ struct ToolWorld::Impl {
   btDiscreteDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
   std::vector<Slot> slots;
   std::vector<std::uint32_t> free_slots;
+  std::vector<Event> grip_events;  // grasp / release between steps, reported by the next
 
   explicit Impl(const ToolWorldDef& d) : def(d) {
     // Gravity is part of the implicit coupling step, so Bullet must not add it again.
@@ -238,7 +254,7 @@ struct ToolWorld::Impl {
     t->coupling = coupling;
     t->geom = std::move(geom);
     t->X_BT = t->geom.X_TB.inverse();
-    t->X_WT = t->X_WT_start = t->target = t->held = X_WT;
+    t->X_WT = t->X_WT_start = t->target = t->held = t->X_WH = X_WT;
 
     const BodySettings bs = settingsFor(t->geom);
     t->compound = std::make_unique<ToolCompoundShape>(bs.contact_breaking_threshold);
@@ -369,12 +385,82 @@ void ToolWorld::setTargetPose(ToolId id, const Pose& X_WT) {
   t.source = Tool::Source::kHeld;
 }
 
+namespace {
+
+// A kinematic tool's body is made a dynamic one with the tool's mass while released,
+// and kinematic again when grasped. Bullet sorts bodies into static and moving when
+// they are added (a body made with mass 0 is flagged static), so the body leaves the
+// world and comes back with its new mass.
+void setBulletDynamic(btDiscreteDynamicsWorld& world, Tool& t, bool dynamic) {
+  btRigidBody& body = *t.body;
+  world.removeRigidBody(&body);
+  if (dynamic) {
+    body.setCollisionFlags(body.getCollisionFlags() & ~btCollisionObject::CF_KINEMATIC_OBJECT);
+    body.setMassProps(t.geom.mass.mass, toBt(t.geom.principal_moments));
+  } else {
+    body.setCollisionFlags(body.getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
+    body.setMassProps(0.0, btVector3(0, 0, 0));
+  }
+  body.updateInertiaTensor();
+  body.setActivationState(DISABLE_DEACTIVATION);
+  world.addRigidBody(&body, kToolGroup, 0);  // mask 0 as in add(): no broad-phase pairs
+}
+
+}  // namespace
+
+void ToolWorld::release(ToolId id) {
+  Tool& t = impl_->get(id);
+  if (!t.grasped) return;
+  t.grasped = false;
+  if (t.mode == ToolMode::kKinematic) {
+    // It leaves the hand with the hand's velocity.
+    setBulletDynamic(impl_->world, t, true);
+    const Pose X_WB = t.X_WT * t.geom.X_TB;
+    t.body->setCenterOfMassTransform(toBt(X_WB));
+    t.body->setLinearVelocity(toBt(t.v_WT + t.w_W.cross(X_WB.p_WT - t.X_WT.p_WT)));
+    t.body->setAngularVelocity(toBt(t.w_W));
+  }
+  Event e;
+  e.time = impl_->time;
+  e.kind = EventKind::kToolReleased;
+  e.where = static_cast<int>(id.index);
+  e.point_W = t.X_WT.p_WT;
+  e.detail = std::string(toString(t.kind)) + " tool " + std::to_string(id.index) + " released by the hand";
+  impl_->grip_events.push_back(std::move(e));
+}
+
+void ToolWorld::grasp(ToolId id) {
+  Tool& t = impl_->get(id);
+  if (t.grasped) return;
+  t.grasped = true;
+  t.X_HT = t.X_WH.inverse() * t.X_WT;
+  // The next step's target velocity is the hand's motion carried through the grip.
+  t.target = t.X_WT;
+  if (t.mode == ToolMode::kKinematic) {
+    setBulletDynamic(impl_->world, t, false);
+    t.body->setWorldTransform(toBt(t.X_WT * t.geom.X_TB));
+    t.body->setLinearVelocity(btVector3(0, 0, 0));
+    t.body->setAngularVelocity(btVector3(0, 0, 0));
+  }
+  Event e;
+  e.time = impl_->time;
+  e.kind = EventKind::kToolGrasped;
+  e.where = static_cast<int>(id.index);
+  e.point_W = t.X_WT.p_WT;
+  e.detail = std::string(toString(t.kind)) + " tool " + std::to_string(id.index) + " grasped where it lay";
+  impl_->grip_events.push_back(std::move(e));
+}
+
+bool ToolWorld::grasped(ToolId id) const { return impl_->get(id).grasped; }
+Pose ToolWorld::gripOffset(ToolId id) const { return impl_->get(id).X_HT; }
+
 void ToolWorld::addLoad(ToolId id, const ExternalLoad& load) {
   Tool& t = impl_->get(id);
   detail::requireFinite(load.force_W, "ExternalLoad::force_W");
   detail::requireFinite(load.p_WQ, "ExternalLoad::p_WQ");
   detail::requireFinite(load.torque_W, "ExternalLoad::torque_W");
   if (!load.stiffness_W.allFinite()) throw InputError("ExternalLoad::stiffness_W", "must be finite");
+  if (!load.damping_W.allFinite()) throw InputError("ExternalLoad::damping_W", "must be finite");
   t.pending.push_back(load);
 }
 
@@ -387,18 +473,22 @@ void ToolWorld::step() {
 
   // 1. Every target is fetched and checked before any state changes, so bad
   //    device input leaves the world as it was.
-  std::vector<Pose> targets(w.slots.size());
+  std::vector<Pose> hands(w.slots.size()), targets(w.slots.size());
   for (std::size_t i = 0; i < w.slots.size(); ++i) {
     const Tool* t = w.slots[i].tool.get();
     if (!t) continue;
     const std::string where = "ToolWorld::step target of tool " + std::to_string(i);
     switch (t->source) {
-      case Tool::Source::kHeld: targets[i] = t->held; break;
-      case Tool::Source::kTrajectory: targets[i] = checkedPose(t->trajectory->sample(t_end), where); break;
-      case Tool::Source::kDevice: targets[i] = checkedPose(t->device(t_end), where + " (device input)"); break;
+      case Tool::Source::kHeld: hands[i] = t->held; break;
+      case Tool::Source::kTrajectory: hands[i] = checkedPose(t->trajectory->sample(t_end), where); break;
+      case Tool::Source::kDevice: hands[i] = checkedPose(t->device(t_end), where + " (device input)"); break;
     }
+    // A released tool has no target; its own pose stands in (no coupling acts).
+    targets[i] = t->grasped ? hands[i] * t->X_HT : t->X_WT;
   }
   w.events.clear();
+  w.events.insert(w.events.end(), w.grip_events.begin(), w.grip_events.end());
+  w.grip_events.clear();
 
   // 2. Start of step.
   std::vector<StepStart> start(w.slots.size());
@@ -443,7 +533,7 @@ void ToolWorld::step() {
       if (!t) continue;
       const Pose X_target = interpolate(t->target, targets[i], s_end);
       btRigidBody& body = *t->body;
-      if (t->mode == ToolMode::kKinematic) {
+      if (t->mode == ToolMode::kKinematic && t->grasped) {
         // Bullet derives the kinematic body's velocity from this transform change.
         body.setWorldTransform(toBt(X_target * t->geom.X_TB));
         continue;
@@ -453,10 +543,11 @@ void ToolWorld::step() {
       detail::ImplicitStepInput in = couplingInput(*t, X_WB, body.getLinearVelocity(), body.getAngularVelocity(),
                                                    X_target, start[i].v_target, start[i].w_target, dt,
                                                    w.def.gravity);
+      if (!t->grasped) freeOfCoupling(in);
       for (std::size_t k = 0; k < t->pending.size(); ++k) {
         const ExternalLoad& load = t->pending[k];
         const Vec3 p_WQ = X_WB.apply(start[i].p_BQ[k]);
-        in.loads.push_back({loadForceAt(load, p_WQ), p_WQ, load.torque_W, load.stiffness_W});
+        in.loads.push_back({loadForceAt(load, p_WQ), p_WQ, load.torque_W, load.stiffness_W, load.damping_W});
       }
       const detail::ImplicitStepResult r = detail::implicitStep(in);
       if (!r.v_WCm.allFinite() || !r.w_W.allFinite()) {
@@ -475,7 +566,7 @@ void ToolWorld::step() {
     w.world.stepSimulation(dt, 0);
     for (std::size_t i = 0; i < w.slots.size(); ++i) {
       Tool* t = w.slots[i].tool.get();
-      if (!t || t->mode != ToolMode::kDynamic || start[i].failed) continue;
+      if (!t || !t->freeBody() || start[i].failed) continue;
       const btTransform& X = t->body->getCenterOfMassTransform();
       if (!isFinite(X.getOrigin()) || !isFinite(X.getBasis()[0]) || !isFinite(X.getBasis()[1]) ||
           !isFinite(X.getBasis()[2]) || !isFinite(t->body->getLinearVelocity()) ||
@@ -504,7 +595,7 @@ void ToolWorld::step() {
       w.events.push_back(std::move(e));
     }
     Pose X_WB;
-    if (t->mode == ToolMode::kKinematic) {
+    if (!t->freeBody()) {
       t->X_WT = targets[i];  // exactly the target, not a Bullet round trip
       t->v_WT = s.v_target;
       t->w_W = s.w_target;
@@ -521,11 +612,13 @@ void ToolWorld::step() {
     for (std::size_t k = 0; k < t->pending.size(); ++k) {
       const ExternalLoad& load = t->pending[k];
       const Vec3 p_WQ = X_WB.apply(s.p_BQ[k]);
-      const Vec3 F = t->mode == ToolMode::kDynamic && !s.failed ? loadForceAt(load, p_WQ) : load.force_W;
+      const Vec3 F = t->freeBody() && !s.failed ? loadForceAt(load, p_WQ) : load.force_W;
       wr.external_W.force_W += F;
       wr.external_W.torque_W += (p_WQ - t->X_WT.p_WT).cross(F) + load.torque_W;
     }
-    if (t->mode == ToolMode::kDynamic) {
+    if (!t->grasped) {
+      // Nobody holds it: no coupling, nothing through the hand.
+    } else if (t->mode == ToolMode::kDynamic) {
       const detail::ImplicitStepInput in =
           couplingInput(*t, X_WB, body.getLinearVelocity(), body.getAngularVelocity(), targets[i], s.v_target,
                         s.w_target, dt, w.def.gravity);
@@ -536,6 +629,7 @@ void ToolWorld::step() {
       wr.device_W = wr.external_W;
     }
     t->target = targets[i];
+    t->X_WH = hands[i];
     t->pending.clear();
   }
   w.world.updateAabbs();

@@ -73,6 +73,8 @@ enum class EventKind : std::uint8_t {
   kConstraintHandover,  // a puncture's constraint passed to the next suture node
   kKnotSeated,        // the knot reached a puncture
   kTopologyChanged,   // mesh edited; a remap table was produced
+  kToolReleased,      // the hand let go of a tool: it moves freely
+  kToolGrasped,       // the hand took a tool (again) where it was
 };
 
 const char* toString(EventKind kind);

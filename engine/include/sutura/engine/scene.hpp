@@ -96,6 +96,15 @@ struct ToolDef {
   // Poses X_WT of the tool frame (docs/tools.md); at least one, times strictly
   // increasing; the tool starts at the first and holds the last.
   std::vector<tools::Keyframe> keyframes;
+  // The hand letting go of the tool and taking it again (ToolWorld::release / grasp):
+  // at `time` (s) the first step starting then or later applies it. The tool starts
+  // grasped, so the list alternates release, grasp, release, ...; times strictly
+  // increase.
+  struct GripChange {
+    double time = 0.0;
+    bool grasp = false;  // false: release
+  };
+  std::vector<GripChange> grip;
 };
 
 struct OutputDef {

@@ -145,6 +145,15 @@ class World {
   void setUserLoad(int vertex, const Vec3& force_W);
   void clearUserLoads();
 
+  // The hand letting go of tool `tool` (index into SceneDef::tools) and taking it
+  // again where it lies (tools::ToolWorld::release / grasp): a released tool is a
+  // free rigid body held only by what touches it (a needle by its punctures); the
+  // change applies from the next step and is reported as an event then. Scenes can
+  // script the same with a tool's "grip" list. @throws InputError on a bad index.
+  void releaseTool(int tool);
+  void graspTool(int tool);
+  bool toolGrasped(int tool) const;
+
   ForceReadout forces() const;
   double kineticEnergy() const;    // J
   double elasticEnergy() const;    // J

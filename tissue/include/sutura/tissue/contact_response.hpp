@@ -64,6 +64,9 @@ struct ContactForce {
   // N/m, d(force on the tool)/d(tool displacement) = -k_c w_c n n^T, given as the
   // positive K of tools::ExternalLoad::stiffness_W (k_c w_c n n^T).
   Mat3 stiffness_W = Mat3::Zero();
+  // N s/m, d(force on the tool)/d(tool velocity), as tools::ExternalLoad::damping_W
+  // (zero for contacts; a needle's friction in its punctures carries one).
+  Mat3 damping_W = Mat3::Zero();
 };
 
 struct ContactResponse {

@@ -80,6 +80,16 @@ struct PiercingState {
   std::vector<TipPhase> phase;            // per needle
   std::vector<double> tip_tension;        // per needle, N: T of the last check (0 when free)
   std::vector<Vec3> friction_on_needle_W; // per needle, N: this step's hole friction on it
+  // The same per held puncture, where it acts on the shaft, with its damping on the
+  // needle's velocity there (-dF/dv, N s/m: the regularised friction's slope along the
+  // shaft), so that a free or dynamic needle can take it implicitly.
+  struct ShaftFriction {
+    int needle = -1;
+    Vec3 point_W = Vec3::Zero();
+    Vec3 on_needle_W = Vec3::Zero();
+    Mat3 damping_W = Mat3::Zero();
+  };
+  std::vector<ShaftFriction> friction_loads;
   std::vector<int> released_this_step;    // puncture ids whose needle's tail passed this step
 };
 

@@ -72,6 +72,11 @@ struct ExternalLoad {
   // contact implicitly (stable for any contact stiffness); zero means the force
   // is held constant over the step (stable under the rule in docs/tools.md).
   Mat3 stiffness_W = Mat3::Zero();
+  // N s/m, optional: the load's damping C, so that force = force_W - C (v_Q - v_Q0)
+  // with v_Q0 the point's velocity at the start of the step (a velocity-dependent
+  // load such as a needle's friction in its punctures). Symmetric positive
+  // semi-definite; with it a free or dynamic tool treats the load implicitly.
+  Mat3 damping_W = Mat3::Zero();
 };
 
 struct Wrench {
@@ -165,6 +170,20 @@ class ToolWorld {
 
   // Accumulates a load for the next step only. @throws InputError if non-finite.
   void addLoad(ToolId id, const ExternalLoad& load);
+  // Grasp and release (the hand or needle driver holding the tool). A tool starts
+  // grasped: its target source is the hand, and the tool's target is the hand's pose
+  // times the grip offset X_HT (identity until a regrasp). Released, the tool is a
+  // free rigid body (a kinematic tool becomes one too): it moves under gravity and
+  // its loads only, its coupling and device wrench are zero, and the hand's target
+  // source keeps running without it. grasp() re-takes it where it is now: the grip
+  // offset becomes X_HT = X_WH^-1 X_WT with X_WH the hand's pose at the last step, so
+  // the pose does not jump and the tool then follows the hand rigidly from there.
+  // Each change is an event (kToolReleased / kToolGrasped) in the next step's
+  // events(); a call that changes nothing (release when released) is a no-op.
+  void release(ToolId id);
+  void grasp(ToolId id);
+  bool grasped(ToolId id) const;
+  Pose gripOffset(ToolId id) const;  // X_HT
 
   // Advances all tools by time_step. Targets from every source are fetched and
   // checked first; a non-finite target throws InputError and changes nothing.
