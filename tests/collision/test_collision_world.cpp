@@ -469,6 +469,35 @@ TEST(CollisionWorld, AppendOnlyRemapRebuildsOnlyChangedPatches) {
     expectPipelineEqualsBruteForce(out, tools, moved, tris, def.margin, "after the cut, step " + std::to_string(k));
   }
   EXPECT_GT(world.rebases(), rebases_before);
+
+  // More new vertices in one patch than it has spare tree vertices: that patch is
+  // rebuilt instead, and stays right as its copies move off.
+  const int target = world.patchOf(remap.changed_triangles.front());
+  TopologyRemap again;
+  const int nv1 = static_cast<int>(moved.cols());
+  for (int v = 0; v < nv1; ++v) again.vertex_new_of_old.push_back(v);
+  for (int t = 0; t < static_cast<int>(tris.size()); ++t) again.triangle_new_of_old.push_back(t);
+  std::map<int, int> copy_of;
+  for (int t : world.patchTriangles(target)) {
+    for (int& v : tris[t]) {
+      if (!copy_of.count(v)) copy_of[v] = nv1 + static_cast<int>(copy_of.size());
+      v = copy_of[v];
+    }
+    again.changed_triangles.push_back(t);
+  }
+  ASSERT_GT(copy_of.size(), 4u);
+  Points3 p2(3, nv1 + static_cast<int>(copy_of.size()));
+  p2.leftCols(nv1) = moved;
+  for (const auto& [v, c] : copy_of) p2.col(c) = moved.col(v);
+  const std::uint64_t rev = world.patchRevision(target);
+  const RemapResult r2 = world.applyRemap(again, p2, tris);
+  EXPECT_EQ(r2.rebuilt_patches, std::vector<int>{target});
+  EXPECT_GT(world.patchRevision(target), rev);
+  for (int k = 0; k < 3; ++k) {
+    for (const auto& [v, c] : copy_of) p2.col(c) += 70e-6 * out_dir;
+    world.step(p2, tools, out);
+    expectPipelineEqualsBruteForce(out, tools, p2, tris, def.margin, "after the rebuilt patch, step " + std::to_string(k));
+  }
 }
 
 // A pure renumbering (every id reversed, nothing changed) rebuilds no patch.

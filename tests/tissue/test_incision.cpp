@@ -487,6 +487,47 @@ TEST(Incision, ZeroLengthAndMissingSheetsAreNoOps) {
   EXPECT_EQ(t.mesh.triangles, before.triangles);
 }
 
+// Several sheets in one edit cut as the one sheet they tile: the descending
+// cut across the top as two overlapping halves gives the same snaps, cut edges,
+// duplicates and mesh (a mesh edge crossing both halves counts once). No sheet is a
+// no-op, and a bad sheet among several is named by its index.
+TEST(Incision, SeveralSheetsCutAsTheOneTheyTile) {
+  Tissue one, two;
+  const CutSheet whole = descendingAcross(30.4 * kMm, 2.0 * kMm, 4.0 * kMm, 2.5 * kMm);
+  const CutSheet left = sheet(whole.start.p_WA, Vec3(0.3 * kMm, 4.0 * kMm, 30.4 * kMm), whole.end.p_WA,
+                              Vec3(0.3 * kMm, 2.5 * kMm, 30.4 * kMm));
+  const CutSheet right = sheet(Vec3(-0.3 * kMm, 4.0 * kMm, 30.4 * kMm), whole.start.p_WB,
+                               Vec3(-0.3 * kMm, 2.5 * kMm, 30.4 * kMm), whole.end.p_WB);
+  const IncisionResult a = one.cut(whole);
+  const std::vector<CutSheet> halves = {left, right};
+  const IncisionResult b = applyIncision(halves, two.constants, two.def, two.mesh, two.model, two.state, two.incision);
+  ASSERT_TRUE(a.changed);
+  ASSERT_GE(a.snapped.size(), 2u);
+  std::vector<int> sa = a.snapped, sb = b.snapped;
+  std::sort(sa.begin(), sa.end());
+  std::sort(sb.begin(), sb.end());
+  EXPECT_EQ(sa, sb);
+  EXPECT_EQ(a.cut_edges, b.cut_edges);
+  EXPECT_EQ(a.duplicates, b.duplicates);
+  EXPECT_EQ(one.mesh.triangles, two.mesh.triangles);
+  ASSERT_EQ(one.state.x.cols(), two.state.x.cols());
+  EXPECT_TRUE((one.state.x - two.state.x).isZero(1e-15));
+  EXPECT_TRUE((one.mesh.vertices - two.mesh.vertices).isZero(1e-15));
+
+  Tissue t;
+  const IncisionResult none = applyIncision(std::span<const CutSheet>(), t.constants, t.def, t.mesh, t.model, t.state,
+                                            t.incision);
+  EXPECT_FALSE(none.changed);
+  std::vector<CutSheet> bad = halves;
+  bad[1].end.p_WB.x() = std::numeric_limits<double>::quiet_NaN();
+  try {
+    applyIncision(bad, t.constants, t.def, t.mesh, t.model, t.state, t.incision);
+    ADD_FAILURE() << "no throw";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "CutSheet[1]::end.p_WB");
+  }
+}
+
 TEST(Incision, BadInputNamesTheField) {
   Tissue t;
   const double nan = std::numeric_limits<double>::quiet_NaN();
