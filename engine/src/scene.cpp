@@ -398,6 +398,8 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     checkFinite(d.release_tolerance, l.field("release_tolerance"), "m");
     if (!(d.release_tolerance > 0)) throw InputError(l.field("release_tolerance").str(), "must be > 0, got " + formatNumber(d.release_tolerance) + " m");
     if (d.check_interval < 1) throw InputError(l.field("check_interval").str(), "must be >= 1, got " + std::to_string(d.check_interval));
+    if (!std::isfinite(d.change_budget_us) || d.change_budget_us < 0.0)
+      throw InputError(l.field("change_budget_us").str(), "must be finite and >= 0 us, got " + formatNumber(d.change_budget_us));
     const FieldPath c = tissue.field("centerline");
     const tissue::CenterlineDef& cd = scene.tissue.centerline;
     if (cd.node_count < 0 || cd.node_count == 1)
@@ -776,8 +778,9 @@ PinDef readPin(const json& j, const std::string& where) {
 void readLocalization(const json& j, const std::string& where, tissue::LocalizationDef& d) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"initial_radius", "growth_step", "max_radius", "boundary_fraction", "release_tolerance",
-                               "check_interval", "simulate_all"});
+                               "check_interval", "simulate_all", "change_budget_us"});
   optional(j, where, "initial_radius", d.initial_radius, numberIn("m"));
+  optional(j, where, "change_budget_us", d.change_budget_us, numberIn("us"));
   optional(j, where, "growth_step", d.growth_step, numberIn("m"));
   optional(j, where, "max_radius", d.max_radius, numberIn("m"));
   optional(j, where, "boundary_fraction", d.boundary_fraction, numberIn(""));

@@ -632,3 +632,20 @@ TEST(SceneValidateTest, PinsAndLoads) {
 
 }  // namespace
 }  // namespace sutura
+
+namespace sutura {
+namespace {
+
+// The region-change budget (tissue::LocalizationDef::change_budget_us): read as given,
+// 0 by default, and a negative or non-finite budget named by its pointer.
+TEST(SceneParseTest, LocalizationChangeBudget) {
+  EXPECT_EQ(parseScene(R"({"tissue": {"model": "hybrid"}})").tissue.localization.change_budget_us, 0.0);
+  EXPECT_EQ(parseScene(R"({"tissue": {"model": "hybrid", "localization": {"change_budget_us": 800}}})")
+                .tissue.localization.change_budget_us,
+            800.0);
+  EXPECT_EQ(errorAt(R"({"tissue": {"model": "hybrid", "localization": {"change_budget_us": -1}}})"),
+            "/tissue/localization/change_budget_us");
+}
+
+}  // namespace
+}  // namespace sutura
