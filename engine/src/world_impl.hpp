@@ -429,12 +429,16 @@ struct World::Impl {
   // Euler leaves a pinned node's velocity alone inside the solve (its increment is
   // zero), so the free nodes are solved against the clamp's nodes where they will
   // be at the end of the step, and their damping against the clamp's speed.
-  std::vector<tissue::SlidingClamp> clamps_before;
+  struct ClampStart {
+    double travel = 0.0, speed = 0.0;
+  };
+  std::vector<ClampStart> clamps_before;  // the step's start, for a roll-back
   std::vector<Vec3> clamp_delta;
   void beginClamps(double dt) {
-    clamps_before = clamps;
+    clamps_before.resize(clamps.size());
     clamp_delta.resize(clamps.size());
     for (std::size_t c = 0; c < clamps.size(); ++c) {
+      clamps_before[c] = {clamps[c].travel, clamps[c].speed};
       clamp_delta[c] = tissue::stepSlidingClamp(clamps[c], clamps[c].tissue_pull_W, dt);
       for (int i : clamps[c].nodes) state.v.col(i) = clamps[c].speed * clamps[c].def.axis;
     }
@@ -444,7 +448,10 @@ struct World::Impl {
   // next step. A rolled-back step rolls the clamps back too.
   void endClamps(bool stable) {
     if (!stable) {
-      clamps = clamps_before;
+      for (std::size_t c = 0; c < clamps.size(); ++c) {
+        clamps[c].travel = clamps_before[c].travel;
+        clamps[c].speed = clamps_before[c].speed;
+      }
       return;
     }
     for (std::size_t c = 0; c < clamps.size(); ++c) {

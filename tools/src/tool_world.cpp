@@ -212,6 +212,16 @@ struct ToolWorld::Impl {
   std::vector<std::uint32_t> free_slots;
   std::vector<Event> grip_events;  // grasp / release between steps, reported by the next
 
+  void gripEvent(EventKind kind, ToolId id, const Tool& t, const char* what) {
+    Event e;
+    e.time = time;
+    e.kind = kind;
+    e.where = static_cast<int>(id.index);
+    e.point_W = t.X_WT.p_WT;
+    e.detail = std::string(toString(t.kind)) + " tool " + std::to_string(id.index) + " " + what;
+    grip_events.push_back(std::move(e));
+  }
+
   explicit Impl(const ToolWorldDef& d) : def(d) {
     // Gravity is part of the implicit coupling step, so Bullet must not add it again.
     world.setGravity(btVector3(0, 0, 0));
@@ -420,13 +430,7 @@ void ToolWorld::release(ToolId id) {
     t.body->setLinearVelocity(toBt(t.v_WT + t.w_W.cross(X_WB.p_WT - t.X_WT.p_WT)));
     t.body->setAngularVelocity(toBt(t.w_W));
   }
-  Event e;
-  e.time = impl_->time;
-  e.kind = EventKind::kToolReleased;
-  e.where = static_cast<int>(id.index);
-  e.point_W = t.X_WT.p_WT;
-  e.detail = std::string(toString(t.kind)) + " tool " + std::to_string(id.index) + " released by the hand";
-  impl_->grip_events.push_back(std::move(e));
+  impl_->gripEvent(EventKind::kToolReleased, id, t, "released by the hand");
 }
 
 void ToolWorld::grasp(ToolId id) {
@@ -442,13 +446,7 @@ void ToolWorld::grasp(ToolId id) {
     t.body->setLinearVelocity(btVector3(0, 0, 0));
     t.body->setAngularVelocity(btVector3(0, 0, 0));
   }
-  Event e;
-  e.time = impl_->time;
-  e.kind = EventKind::kToolGrasped;
-  e.where = static_cast<int>(id.index);
-  e.point_W = t.X_WT.p_WT;
-  e.detail = std::string(toString(t.kind)) + " tool " + std::to_string(id.index) + " grasped where it lay";
-  impl_->grip_events.push_back(std::move(e));
+  impl_->gripEvent(EventKind::kToolGrasped, id, t, "grasped where it lay");
 }
 
 bool ToolWorld::grasped(ToolId id) const { return impl_->get(id).grasped; }
