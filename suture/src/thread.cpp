@@ -73,6 +73,7 @@ SutureModel makeModel(const SutureDef& def) {
   m.max_sliding_speed = def.max_sliding_speed;
   m.gravity = def.gravity;
   m.min_puncture_spacing = 3.0 * m.link_length;
+  validate(m.contact);
   return m;
 }
 
@@ -225,6 +226,9 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   if (m > 0 && reach > 0.0) x0 = P[0].point_W + P[0].s * unitOr(in.needle_point_W - P[0].point_W, Vec3::UnitX());
   Vec3 tail_start = x0;
   double tail_arc = 0.0;
+  // The free stretches (slack spans, the tail) the contact response may move.
+  const bool contact = static_cast<bool>(in.detect_contacts);
+  st.free_runs.clear();
   if (m == 0) {
     st.x_W.col(0) = x0;
   } else {
@@ -251,6 +255,7 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
                                                   sn.last_length, model.gravity, P[c].catenary_W);
         if (!r.converged) ++st.warning_count;
         st.max_constraint_error = std::max(st.max_constraint_error, r.closure_error);
+        if (contact) st.free_runs.push_back({sn.first, sn.count, A, B, sn.first_length, sn.last_length, true});
       }
     }
     tail_start = P[m - 1].point_W;
@@ -262,8 +267,21 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
     followTheLeader(st.x_W, tail.first, tail.count, tail_start, tail.first_length, l,
                     g > 0.0 ? Vec3(model.gravity / g) : Vec3::Zero(),
                     g > 0.0 ? 1.0 - std::exp(-in.dt / model.tail_relax_time) : 0.0);
+    if (contact && tail.count > 0)
+      st.free_runs.push_back({tail.first, tail.count, tail_start, Vec3::Zero(), tail.first_length, 0.0, false});
   }
   if (st.max_constraint_error > 1e-9 * model.total_length) ++st.warning_count;
+
+  // --- Stage 4b: thread-tissue contact, on the placed nodes (thread_contact.hpp).
+  // Before the tangents and tensions, which then see the thread where it lies.
+  st.contact = ThreadContactReport{};
+  if (contact) {
+    in.detect_contacts(st.x_W, st.contacts);
+    st.contact = respondToContacts(model.contact, model.thread_radius, l, st.free_runs, st.x_backup_W, st.x_W,
+                                   st.contacts, in.detect_contacts);
+    if (st.contact.taut_contacts > 0) ++st.taut_contact_steps, ++st.warning_count;
+    if (!st.contact.resolved) ++st.unresolved_contact_steps, ++st.warning_count;
+  }
 
   // Tangent of the thread in each hole: the bisector of the directions it arrives and
   // leaves along (for the last hole, the arriving one: its tail carries no tension and

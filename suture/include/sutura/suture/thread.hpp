@@ -16,6 +16,7 @@
 #include <sutura/core/types.hpp>
 #include <sutura/suture/suture_def.hpp>
 #include <sutura/suture/tension.hpp>
+#include <sutura/suture/thread_contact.hpp>
 
 #include <vector>
 
@@ -38,6 +39,9 @@ struct SutureModel {
   // Thread between two punctures never gets shorter than this (3 links), so every span
   // has at least two links and can hang; addPuncture rejects holes closer than this.
   double min_puncture_spacing = 0.0;  // m
+  // Thread-tissue contact response (thread_contact.hpp), used when the input has a
+  // detector; the defaults, validated by makeModel.
+  ThreadContactResponseDef contact;
   int nodeCount() const { return link_count + 1; }
 };
 
@@ -66,7 +70,15 @@ struct SutureState {
   // are farther apart than the thread between them (the engine's distance bound should
   // prevent it); counted in warning_count, never hidden.
   double max_constraint_error = 0.0;
-  int warning_count = 0;  // constraint misses and non-converged span shapes, cumulative
+  // Constraint misses, non-converged span shapes and thread-tissue contact steps that
+  // are unresolved or have a taut span through tissue; cumulative.
+  int warning_count = 0;
+  // Thread-tissue contact (with a detector in the input): this step's report, and the
+  // steps so far in which a taut span crossed tissue away from the punctures (a wrap
+  // point would be needed: not supported) or penetration was left beyond tolerance.
+  ThreadContactReport contact;
+  int taut_contact_steps = 0;
+  int unresolved_contact_steps = 0;
   int next_puncture_id = 0;
   TensionSolution tension;  // last step's Algorithm 1 result (spans and nodes as in tension.hpp)
   // Scratch, kept here only to avoid per-step allocation; not part of the physics.
@@ -78,6 +90,8 @@ struct SutureState {
   std::vector<int> link_before;
   std::vector<double> slack, supply;
   std::vector<char> was_sliding;
+  std::vector<FreeRun> free_runs;
+  std::vector<collision::ThreadContact> contacts;  // the last detection
 };
 
 // A straight thread starting at the needle point and running along `direction_W`.
@@ -97,11 +111,16 @@ struct SutureInput {
   // Optional known forces on the thread at each hole (N), e.g. from the engine; empty = 0.
   std::vector<Vec3> puncture_forces_W;
   Vec3 needle_force_W = Vec3::Zero();  // N, optional known force on the thread at the needle
+  // Optional thread-tissue contact: called after placement with the placed nodes (and
+  // again after each response pass). Empty: the thread crosses tissue freely, and the
+  // step is bit for bit what it was without contact.
+  ThreadContactDetector detect_contacts;
 };
 
 // One step, as named stages: holes <- input; sliding (on the last step's friction
-// state); pull; placement (FTL, straight taut spans, hanging slack spans); tension
-// (Algorithm 1); events. Appends kSliding, kConstraintHandover, kKnotSeated and, if the
+// state); pull; placement (FTL, straight taut spans, hanging slack spans); thread-
+// tissue contact (with a detector: the free nodes of slack spans and of the tail pushed
+// out of the tissue, lengths restored exactly); tension (Algorithm 1); events. Appends kSliding, kConstraintHandover, kKnotSeated and, if the
 // state ever became non-finite (it is then rolled back), kInstability.
 // @throws InputError for a non-positive dt, non-finite points, or wrong array sizes.
 void step(const SutureModel& model, SutureState& state, const SutureInput& input, std::vector<Event>& events);
