@@ -87,9 +87,12 @@ void CuttingStage::finish(World::Impl& w) {
     // rebuilt at the next step (bindings, centerline cut, held lips).
     w.localized->applyIncision(w.mesh, w.model, w.state.x, w.state.v, edit);
   } else {
-    // The sparsity pattern changed with the split: a new integrator (pattern,
-    // ordering; its factorisation is made on its first step).
-    w.integrator = tissue::Integrator(w.model, w.scene.tissue.integrator);
+    // The sparsity pattern changed with the split: the integrator is re-targeted
+    // to the edited model in the storage it holds (a new one faulted in fresh
+    // pages for its symbolic factor, ~12 ms of the next frame on the 1142-vertex
+    // vessel against ~0.4 ms warm); its ordering, analysis and factorisation are
+    // made on its next step, as a new integrator's would be.
+    w.integrator.reset(w.model);
   }
   readout.solver_rebuild_us = microsecondsSince(t0);
   ++readout.edits;

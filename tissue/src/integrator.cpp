@@ -144,6 +144,15 @@ double roundOffForce(const MassSpringModel& model) {
   return std::max(kFloor, std::numeric_limits<double>::epsilon() * extent * std::sqrt(sum));
 }
 
+// Iterations a linear convergence at `rate` per iteration takes from `res` to
+// `target` (infinite when it does not converge).
+double iterationsToTarget(double res, double target, double rate) {
+  if (!(rate < 1.0)) return std::numeric_limits<double>::infinity();
+  if (res <= target) return 0.0;
+  if (!(rate > 0.0)) return 1.0;
+  return std::log(target / res) / std::log(rate);
+}
+
 struct Integrator::Impl {
   explicit Impl(const MassSpringModel& model) : system(model), round_off_force(roundOffForce(model)) {}
   detail::SystemMatrix system;
@@ -198,6 +207,19 @@ struct Integrator::Impl {
     // The fast implicit rest factor stays valid (a solve reads only its own
     // arrays); its analysis is redone before it is next refactored.
     prefactored_analyzed = false;
+  }
+
+  // What one factorisation of the tangent costs in iterations of modified
+  // Newton (a back-substitution and a force pass each): its 3x3 block
+  // operations (~27 FMA each) against the substitution's two passes over the
+  // factor's blocks (~9 FMA each), a force pass taken as about one
+  // substitution (measured on the 1142-vertex vessel: factor 6.6 ms,
+  // substitution 0.22 ms, force pass 0.12-0.15 ms, so ~19 iterations).
+  double iterationsPerFactorisation() const {
+    const double updates = static_cast<double>(ldlt.factorUpdates());
+    const double substitution = 2.0 * static_cast<double>(ldlt.factorBlocks()) + ldlt.nodes();
+    if (!(substitution > 0.0)) return 0.0;
+    return std::max(1.0, 27.0 * updates / (2.0 * 9.0 * substitution));
   }
 
   // A new model (a rebuilt region): the pattern, factors and vectors keep their
@@ -377,6 +399,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       const double target = std::max(def_.newton_tolerance * scale, s.round_off_force);
       const int max_iterations = newton ? def_.max_newton_iterations : def_.chord_iterations;
       int it = 0;
+      int factored_at = -2;  // the iteration whose tangent the factor is, this substep
       double rate = s.last_rate;  // residual ratio of the last iteration
       for (; it < max_iterations && (!newton || res > target); ++it) {
         Eigen::VectorXd& delta = s.delta;
@@ -384,8 +407,23 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         // whenever the last factorisation stops cutting the residual fourfold
         // per iteration (and on the first step). Otherwise it is reused, across
         // iterations and steps: the converged backward-Euler answer is the same
-        // (the residual decides), and a factorisation costs ~30 back-solves.
-        const bool refactor = !s.factorised || rate > 0.25;
+        // (the residual decides), and a factorisation costs ~20-30 iterations.
+        // A second factorisation in one substep is made only when finishing at
+        // the current rate would cost more than it, and never right after one
+        // unless diverging: once a tangent of this step has been factored, a
+        // slow rate is mostly the tangent's own accuracy (Gauss-Newton bending,
+        // compressed springs without their geometric term), not its age. On
+        // the cut vessel's fracture step refactoring at every iteration spent
+        // 11 factorisations (~70 ms) at a twofold rate that a fresh tangent did
+        // not improve; the first step after an edit made a second one to win
+        // one or two iterations.
+        bool refactor = !s.factorised || rate > 0.25;
+        if (refactor && s.factorised && factored_at >= 0) {
+          const bool fresh = factored_at == it - 1;
+          refactor = (!fresh || rate >= 1.0) &&
+                     iterationsToTarget(res, target, rate) >
+                         std::min<double>(s.iterationsPerFactorisation(), max_iterations - it - 1);
+        }
         if (newton && refactor) {
           s.system.assemble(model, s.x_trial, 1.0, h, h * h);
           addContactStiffness(model, contacts, h * h, s.system);
@@ -396,6 +434,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
           s.ldlt_analyzed = true;
           const bool ok = s.ldlt.factorize(s.system);
           s.factorised = true;
+          factored_at = it;
           ++report.factorisations;
           if (!ok) {
             report.converged = false;

@@ -88,7 +88,12 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
   // machine, so the pattern is not built in a temporary and copied.)
   stride_.resize(n);
   const Eigen::Index nnz = 9 * static_cast<Eigen::Index>(neighbours_.size());
-  A_.resize(3 * n, 3 * n);
+  A_.resize(3 * n, 3 * n);  // keeps the value and index storage
+  // Eigen grows a compressed matrix to the exact size, and a cut adds a few
+  // blocks an edit: every edit of the 1142-vertex vessel then took a new 2 MB
+  // array and faulted in its pages (edits whose solver update took 4-9 ms
+  // instead of ~0.5 ms). Growth keeps an eighth spare.
+  if (A_.data().allocatedSize() < nnz) A_.data().reserve(nnz + nnz / 8);
   A_.resizeNonZeros(nnz);
   int* outer = A_.outerIndexPtr();
   int* inner = A_.innerIndexPtr();
