@@ -19,6 +19,11 @@ SutureStage::SutureStage(World::Impl& w) : def_(w.scene.piercing.value_or(tissue
     const std::vector<Vec3>& s = shaft_W_[0];
     // The thread leaves the swage backwards, along the needle's tail tangent.
     thread_ = suture::makeState(*thread_model_, s.front(), s[0] - s[1]);
+    // World::Impl and this stage live at fixed addresses for the world's lifetime.
+    if (w.collision_world)
+      input_.detect_contacts = [this, &w](const Points3& x_W, std::vector<collision::ThreadContact>& out) {
+        detectThreadContacts(w, x_W, out);
+      };
   }
   out_.active = true;
 }
@@ -38,6 +43,29 @@ void SutureStage::refreshNeedles(World::Impl& w) {
     v.v_W = w.tool_world->velocity_W(slot.id);
     v.omega_W = w.tool_world->angularVelocity_W(slot.id);
   }
+}
+
+void SutureStage::detectThreadContacts(World::Impl& w, const Points3& x_W, std::vector<collision::ThreadContact>& out) {
+  // A link through a hole, or within hole_radius of one, lies in the wall by design
+  // (the hole link bends there; the needle's contacts are dropped within the same radius).
+  const int links = static_cast<int>(x_W.cols()) - 1;
+  thread_mask_.assign(links, 0);
+  const double reach2 = def_.hole_radius * def_.hole_radius;
+  for (int k = 0; k < links; ++k) {
+    const Vec3 a = x_W.col(k), d = Vec3(x_W.col(k + 1)) - a;
+    const double dd = d.squaredNorm();
+    for (const Vec3& q : hole_points_W_) {
+      const double t = dd > 0.0 ? std::clamp((q - a).dot(d) / dd, 0.0, 1.0) : 0.0;
+      if ((a + t * d - q).squaredNorm() <= reach2) {
+        thread_mask_[k] = 1;
+        break;
+      }
+    }
+  }
+  thread_collision_.query(*w.collision_world, w.state.x, w.mesh.triangles,
+                          {x_W, thread_model_->thread_radius, thread_mask_}, thread_out_);
+  thread_detect_s_ += thread_out_.profile.seconds;
+  out.swap(thread_out_.contacts);  // buffers trade places: no allocation once both have grown
 }
 
 void SutureStage::prepare(World::Impl& w) {
@@ -63,7 +91,12 @@ void SutureStage::load(World::Impl& w, double dt) {
     input_.puncture_points_W.clear();
     for (const suture::Puncture& p : thread_.punctures)
       input_.puncture_points_W.push_back(tissue::puncturePoint(piercing_.punctures[tissue_of_thread_[p.id]], w.state.x));
+    hole_points_W_.clear();
+    for (const tissue::TissuePuncture& p : piercing_.punctures) hole_points_W_.push_back(tissue::puncturePoint(p, w.state.x));
+    thread_detect_s_ = 0.0;
     suture::step(*thread_model_, thread_, input_, w.events);
+    // Detection alone (the response's time is the thread step's, inside "suture").
+    if (input_.detect_contacts) w.profile.stages.push_back({"thread_collision", thread_detect_s_ * 1e6});
     const suture::TensionSolution& t = thread_.tension;
     for (std::size_t c = 0; c < thread_.punctures.size(); ++c) {
       const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[c].id]];

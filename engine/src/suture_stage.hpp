@@ -7,11 +7,18 @@
 //              transverse holds; the thread steps with the needle's tail and the
 //              holes at the tissue's start-of-step positions, and its loads go into
 //              f_ext at the punctures' barycentric points, so the implicit solve
-//              moves the puncture nodes under them (the thread is massless).
+//              moves the puncture nodes under them (the thread is massless). Within
+//              the thread's step, after placement, thread-tissue detection runs
+//              against the same start-of-step tissue (collision::ThreadCollision over
+//              the collision world's patches; links within hole_radius of any
+//              puncture left out) and the thread's free nodes are kept out of the
+//              wall; the detection is timed into Profile stage "thread_collision"
+//              (which is also inside "suture": world.cpp times load() as a whole).
 //   finish():  after the solve. Piercing checks on the new positions; punctures the
 //              tail passed are handed to the thread; readouts and next step's tool loads.
 #pragma once
 
+#include <sutura/collision/thread_contact.hpp>
 #include <sutura/engine/world.hpp>
 #include <sutura/suture/thread.hpp>
 #include <sutura/tissue/piercing.hpp>
@@ -32,6 +39,7 @@ class SutureStage {
   void finish(World::Impl& w);
 
   SutureReadout readout() const;
+  SutureStage(SutureStage&&) = delete;  // the thread's detector holds `this`
 
  private:
   void refreshNeedles(World::Impl& w);
@@ -49,6 +57,14 @@ class SutureStage {
   suture::SutureInput input_;
   std::vector<int> tissue_of_thread_;  // thread puncture id -> tissue puncture id
   std::vector<int> pending_;           // tissue punctures released by the tail, not yet threaded
+
+  // Thread-tissue detection (the detector the thread's step calls).
+  void detectThreadContacts(World::Impl& w, const Points3& x_W, std::vector<collision::ThreadContact>& out);
+  collision::ThreadCollision thread_collision_;
+  collision::ThreadContactOutput thread_out_;
+  std::vector<std::uint8_t> thread_mask_;  // per link: within hole_radius of a puncture
+  std::vector<Vec3> hole_points_W_;        // every tissue puncture, start of step
+  double thread_detect_s_ = 0.0;           // this step's detection time
 
   SutureReadout out_;
   std::vector<Event> scratch_events_;
