@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <random>
 
@@ -233,6 +234,52 @@ TEST(Integrator, FastImplicitReportsTheResidualBeforeItsLastChordIteration) {
   EXPECT_EQ(r.iterations, 1);
   EXPECT_NEAR(r.residual, 0.05, 1e-12);
   EXPECT_GT((state.x - v.model.rest_positions).norm(), 0.0);
+}
+
+// A wall released from a 1 mm dent recoils through strongly nonlinear steps on
+// which a fresh tangent converges only linearly (Gauss-Newton bending,
+// compressed springs without their geometric term): modified Newton then keeps
+// its factor while finishing costs less than a new one. Measured at the cut
+// scene's tolerance (1e-6): 3 factorisations and 55 iterations over five steps,
+// where refactoring whenever the rate fell under fourfold made 9 and 44 (at
+// ~19 iterations a factorisation on this vessel, about twice the work). The
+// state is the one a tolerance at the round-off floor gives, to the tolerance.
+TEST(Integrator, SlowFreshTangentIsKeptWhileFinishingCostsLessThanANewOne) {
+  const ClampedVessel v((MaterialDef()));
+  MassSpringState start = makeState(v.model);
+  const double press = 1e-3, half_width = 3e-3;
+  for (int i = 0; i < v.model.nodeCount(); ++i) {
+    const Vec3 p = v.model.rest_positions.col(i);
+    const double dz = std::abs(p.z() - 0.5 * v.def.length);
+    if (v.model.pinned[i] || p.y() <= 0.0 || dz >= half_width) continue;
+    start.x(1, i) -= press * 0.5 * (1.0 + std::cos(M_PI * dz / half_width)) * p.y() / v.def.radius;
+  }
+  auto run = [&](double tolerance, int& factorisations, int& iterations) {
+    IntegratorDef def;
+    def.newton_tolerance = tolerance;
+    Integrator integrator(v.model, def);
+    MassSpringState state = start;
+    factorisations = iterations = 0;
+    for (int k = 0; k < 5; ++k) {
+      const StepReport r = integrator.step(v.model, state, 1e-3);
+      EXPECT_TRUE(r.stable && r.converged) << "step " << k << ": " << r.failure;
+      factorisations += r.factorisations;
+      iterations += r.iterations;
+    }
+    return state;
+  };
+  int factorisations = 0, iterations = 0, tight_factorisations = 0, tight_iterations = 0;
+  const MassSpringState state = run(1e-6, factorisations, iterations);
+  const MassSpringState reference = run(1e-12, tight_factorisations, tight_iterations);
+  const double difference = (state.x - reference.x).cwiseAbs().maxCoeff();
+  std::printf("recoil from a %.1f mm dent, 5 steps at tolerance 1e-6: %d factorisations, %d iterations; at 1e-12: %d, "
+              "%d; largest position difference %.3g m\n",
+              press * 1e3, factorisations, iterations, tight_factorisations, tight_iterations, difference);
+  EXPECT_GT((state.x - start.x).cwiseAbs().maxCoeff(), 0.1 * press);  // it did recoil
+  EXPECT_LE(factorisations, 4);
+  EXPECT_LE(iterations, 5 * 25);
+  EXPECT_GT(tight_iterations, iterations);  // the reference did iterate further
+  EXPECT_LT(difference, 1e-6 * press);
 }
 
 }  // namespace
