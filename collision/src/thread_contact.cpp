@@ -157,6 +157,7 @@ struct ThreadCollision::Impl {
   std::vector<char> chunk_active;
   std::vector<Aabb> link_boxes;  // capsule box grown by the margin
   std::vector<ProxyPair> pairs;
+  bool tissue_seen = false;  // a query has set the patch proxies
 
   explicit Impl(const ThreadContactDef& d) : def((validate(d), d)), broad(BroadPhaseDef{d.broad_phase_slack}) {}
 
@@ -193,7 +194,7 @@ ThreadCollision& ThreadCollision::operator=(ThreadCollision&&) noexcept = defaul
 const ThreadContactDef& ThreadCollision::def() const { return impl_->def; }
 
 void ThreadCollision::query(const CollisionWorld& world, const Points3& p_WV, const std::vector<Triangle>& triangles,
-                            const ThreadGeometry& thread, ThreadContactOutput& out) {
+                            const ThreadGeometry& thread, ThreadContactOutput& out, bool tissue_unchanged) {
   const Clock::time_point t0 = Clock::now();
   Impl& w = *impl_;
   checkThread(thread);
@@ -203,20 +204,22 @@ void ThreadCollision::query(const CollisionWorld& world, const Points3& p_WV, co
   if (static_cast<int>(triangles.size()) != world.triangleCount())
     throw InputError("triangles", "has " + std::to_string(triangles.size()) + " triangles, the collision world " +
                                       std::to_string(world.triangleCount()));
+  const int np = world.patchCount();
+  const bool refresh = !tissue_unchanged || !w.tissue_seen || static_cast<int>(w.patch_proxies.size()) != np;
   // One vectorised pass: min/max below would pass a NaN over silently.
-  if (!p_WV.allFinite()) Impl::throwNonFinite(p_WV);
+  if (refresh && !p_WV.allFinite()) Impl::throwNonFinite(p_WV);
   out.contacts.clear();
   ThreadContactProfile& prof = out.profile;
   prof = ThreadContactProfile{};
 
   // Patch proxies: their boxes at p_WV. A patch a cut emptied loses its proxy.
-  const int np = world.patchCount();
-  while (static_cast<int>(w.patch_proxies.size()) > np) {
+  if (refresh) w.tissue_seen = false;  // until every patch proxy is set again
+  while (refresh && static_cast<int>(w.patch_proxies.size()) > np) {
     if (w.patch_proxies.back().alive) w.broad.destroyProxy(w.patch_proxies.back().id);
     w.patch_proxies.pop_back();
   }
   w.patch_proxies.resize(np);
-  for (int p = 0; p < np; ++p) {
+  for (int p = 0; p < np && refresh; ++p) {
     Impl::PatchProxy& proxy = w.patch_proxies[p];
     const std::vector<int>& tris = world.patchTriangles(p);
     if (tris.empty()) {
@@ -232,6 +235,8 @@ void ThreadCollision::query(const CollisionWorld& world, const Points3& p_WV, co
       proxy.alive = true;
     }
   }
+
+  w.tissue_seen = true;
 
   // Chunk proxies: consecutive links, each chunk's box the union of its tested links'.
   const int links = thread.linkCount();

@@ -62,8 +62,10 @@ void SutureStage::detectThreadContacts(World::Impl& w, const Points3& x_W, std::
       }
     }
   }
+  // Within a step only the thread moves between detections (the response's passes).
   thread_collision_.query(*w.collision_world, w.state.x, w.mesh.triangles,
-                          {x_W, thread_model_->thread_radius, thread_mask_}, thread_out_);
+                          {x_W, thread_model_->thread_radius, thread_mask_}, thread_out_, tissue_queried_);
+  tissue_queried_ = true;
   thread_detect_s_ += thread_out_.profile.seconds;
   out.swap(thread_out_.contacts);  // buffers trade places: no allocation once both have grown
 }
@@ -94,6 +96,7 @@ void SutureStage::load(World::Impl& w, double dt) {
     hole_points_W_.clear();
     for (const tissue::TissuePuncture& p : piercing_.punctures) hole_points_W_.push_back(tissue::puncturePoint(p, w.state.x));
     thread_detect_s_ = 0.0;
+    tissue_queried_ = false;
     suture::step(*thread_model_, thread_, input_, w.events);
     // Detection alone (the response's time is the thread step's, inside "suture").
     if (input_.detect_contacts) w.profile.stages.push_back({"thread_collision", thread_detect_s_ * 1e6});

@@ -65,6 +65,7 @@ class SutureStage {
   std::vector<std::uint8_t> thread_mask_;  // per link: within hole_radius of a puncture
   std::vector<Vec3> hole_points_W_;        // every tissue puncture, start of step
   double thread_detect_s_ = 0.0;           // this step's detection time
+  bool tissue_queried_ = false;            // this step's tissue already given to the detector
 
   SutureReadout out_;
   std::vector<Event> scratch_events_;

@@ -140,6 +140,12 @@ TEST(ThreadContact, EqualsBruteForceAfterTheTissueMovesAndTheThreadMoves) {
     findThreadContacts(p, mesh.triangles, {x, kRadius}, 0.0, brute);
     expectSame(out.contacts, brute, "step " + std::to_string(step));
     EXPECT_GT(brute.size(), 0u);
+    // The thread moves again over the same tissue (a response's re-detection): the
+    // tissue's boxes are kept, the answer is still the brute force's.
+    const Points3 y = weavingThread(100, 20u + step, 10.2e-3 + 0.05e-3 * step);
+    tc.query(world, p, mesh.triangles, {y, kRadius}, out, true);
+    findThreadContacts(p, mesh.triangles, {y, kRadius}, 0.0, brute);
+    expectSame(out.contacts, brute, "step " + std::to_string(step) + ", tissue unchanged");
   }
   // The query answers for the positions it is given, whatever the world's last refit.
   const Points3 x = weavingThread(100, 11u);

@@ -102,8 +102,12 @@ class ThreadCollision {
   //         a bad radius ("ThreadGeometry::radius"), an exclusion mask of the wrong
   //         size ("ThreadGeometry::excluded") or a degenerate triangle met by a
   //         kernel ("triangle k").
+  // tissue_unchanged: the caller promises that world, p_WV and triangles are what the
+  // last query had (the thread alone moved, e.g. a contact response's re-detection within
+  // one step); the tissue's checks and patch boxes are then skipped (~2 us of a query on
+  // the suture scene). Ignored on the first query or if the patch count changed.
   void query(const CollisionWorld& world, const Points3& p_WV, const std::vector<Triangle>& triangles,
-             const ThreadGeometry& thread, ThreadContactOutput& out);
+             const ThreadGeometry& thread, ThreadContactOutput& out, bool tissue_unchanged = false);
 
   const ThreadContactDef& def() const;
 
