@@ -152,6 +152,7 @@ struct DetectionTimes {
   std::vector<double> us;
   double contacts_per_step = 0.0;
   double steps_with_contact = 0.0;  // fraction
+  double pairs = 0.0, candidates = 0.0, kernels = 0.0;  // per step: (chunk, patch) pairs, link-triangle box hits, kernels run
 };
 
 DetectionTimes threadDetection(const ThreadSnapshots& snap) {
@@ -166,10 +167,16 @@ DetectionTimes threadDetection(const ThreadSnapshots& snap) {
     tc.query(world, snap.tissue[k], snap.triangles, {snap.nodes[k], snap.radius, snap.masks[k]}, out);
     d.us.push_back(us(t0, Clock::now()));
     contacts += static_cast<long>(out.contacts.size());
+    d.pairs += out.profile.pairs;
+    d.candidates += out.profile.cull_candidates;
+    d.kernels += out.profile.kernel_calls;
     with += !out.contacts.empty();
   }
   d.contacts_per_step = static_cast<double>(contacts) / static_cast<double>(snap.tissue.size());
   d.steps_with_contact = static_cast<double>(with) / static_cast<double>(snap.tissue.size());
+  d.pairs /= static_cast<double>(snap.tissue.size());
+  d.candidates /= static_cast<double>(snap.tissue.size());
+  d.kernels /= static_cast<double>(snap.tissue.size());
   return d;
 }
 
@@ -182,6 +189,7 @@ int main(int argc, char** argv) {
   std::vector<double> detect_med, detect_p99;
   const ThreadSnapshots snapshots = recordHundredLinkScene();
   double contacts_per_step = 0.0, steps_with_contact = 0.0;
+  DetectionTimes counts;
   for (int r = 0; r < runs; ++r) {
     base.push_back(baselineMedian());
     const std::vector<double> th = threadSteps();
@@ -204,11 +212,15 @@ int main(int argc, char** argv) {
     detect_p99.push_back(quantile(dt.us, 0.99));
     contacts_per_step = dt.contacts_per_step;
     steps_with_contact = dt.steps_with_contact;
+    counts = dt;
     std::printf("run %d: baseline %.2f us, thread %.2f us, scene step %.1f us (p99 %.1f us), LR scene step %.1f us "
                 "(p99 %.1f us), thread-tissue detection (100 links) %.2f us (p99 %.2f us)\n",
                 r + 1, base.back(), thread_med.back(), scene_med.back(), scene_p99.back(), lr_med.back(), lr_p99.back(),
                 detect_med.back(), detect_p99.back());
   }
+  std::printf("thread-tissue detection per step (mean): %.1f (chunk, patch) pairs, %.1f link-triangle box hits, "
+              "%.1f kernels, %.1f contacts\n",
+              counts.pairs, counts.candidates, counts.kernels, counts.contacts_per_step);
   const double b = quantile(base, 0.5);
   std::printf("\n| measurement | median of %d runs (us) | p99 (us) | median / baseline |\n| --- | --- | --- | --- |\n", runs);
   std::printf("| baseline (64x64 dense LDLT) | %.2f | | 1 |\n", b);
