@@ -144,16 +144,29 @@ void slideLoadAndCheckEnergy(const LocalizationDef& ldef, int min_rebuilds, int*
   std::vector<std::uint8_t> in(v.mesh.vertexCount(), 0);
   for (int i : hybrid.regionVertices()) in[i] = 1;
   EXPECT_TRUE(in[40 * v.def.around] || in[38 * v.def.around]);
-  // No energy jump at a region change: the change across a rebuild frame is
-  // within a few times the largest change across ordinary frames.
-  double ordinary = 0, at_rebuild = 0;
+  // No energy jump at a region change. A change may not add energy beyond the
+  // largest rise across ordinary frames (the sliding load does work on the
+  // wall), and what it loses (the local deformation of the vertices it
+  // releases onto the rebuilt shape) stays under 15% of the energy. (With
+  // world-frame boundary tethers a change once raised the energy 2.8-fold,
+  // hidden by a criterion on |dE| alone: the next ordinary frame fell as far.)
+  double rise = 0, ordinary = 0, gain = -1e300, loss = 0, peak = 0;
   for (std::size_t f = 200; f < energy.size(); ++f) {
-    const double d = std::abs(energy[f] - energy[f - 1]);
-    (rebuilt[f] ? at_rebuild : ordinary) = std::max(rebuilt[f] ? at_rebuild : ordinary, d);
+    const double d = energy[f] - energy[f - 1];
+    peak = std::max(peak, energy[f]);
+    if (rebuilt[f]) {
+      gain = std::max(gain, d);
+      loss = std::max(loss, -d / energy[f - 1]);
+    } else {
+      rise = std::max(rise, d);
+      ordinary = std::max(ordinary, std::abs(d));
+    }
   }
-  std::printf("sliding load: %d rebuilds (%d spread over frames); max |dE| per frame %.3e J ordinary, %.3e J at rebuilds\n",
-              rebuilds, *spread_changes, ordinary, at_rebuild);
-  EXPECT_LE(at_rebuild, 3.0 * ordinary + 1e-12);
+  std::printf("sliding load: %d rebuilds (%d spread over frames); energy up to %.3e J; largest |dE| of an ordinary "
+              "frame %.3e J (rise %.3e J); at a change: largest rise %.3e J, largest loss %.1f%%\n",
+              rebuilds, *spread_changes, peak, ordinary, rise, gain, 100 * loss);
+  EXPECT_LE(gain, rise + 1e-12);
+  EXPECT_LT(loss, 0.15);
 }
 
 TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {

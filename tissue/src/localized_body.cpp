@@ -408,14 +408,39 @@ struct LocalizedBody::Impl {
       if (line.ghost_end >= 0 && !line.segmentCut(last - 1)) addBend(last - 1, last, line.ghost_end);
       for (int c = 0; c <= last; ++c)
         if ((c == 0 || line.segmentCut(c - 1)) && (c == last || line.segmentCut(c)) && last > 0) sys.sub.pinned[o + c] = 1;
+      // Region points: weak radial springs to their centerline point (world-frame
+      // offsets). Boundary layer: stiff section springs, whose anchor turns with
+      // the segment's cross-section. A world-frame tether there held the section
+      // unrotated and passed no moment to the centerline: measured on the default
+      // vessel under GF (ten 5 mm regions), the wall bent 0.49x as far as fully
+      // simulated, and under the beam case's band of regions 2.2x too far.
       for (int k = 0; k < sys.centerline_offset; ++k) {
         const int v = sys.sub_vertex[k];
         if (surface.pinned[v]) continue;
         const SurfaceBinding& bind = line.binding[v];
-        const double stiffness = k < sys.region_count ? cdef.radial_stiffness : boundary_stiffness;
-        sys.radial.emplace_back(sys.sub.linear.size(), v);
-        sys.sub.linear.add({k, o + bind.segment, o + bind.segment + 1}, {1.0, -(1.0 - bind.weight), -bind.weight},
-                       bind.rest_offset, stiffness, beta * stiffness);
+        if (k < sys.region_count) {
+          const double stiffness = cdef.radial_stiffness;
+          sys.radial.emplace_back(sys.sub.linear.size(), v);
+          sys.sub.linear.add({k, o + bind.segment, o + bind.segment + 1}, {1.0, -(1.0 - bind.weight), -bind.weight},
+                             bind.rest_offset, stiffness, beta * stiffness);
+        } else {
+          // The section turns with the binding's segment; beside a complete cut
+          // (the point bound to the end node of its piece, across a cut segment)
+          // with the segment on its own side, and with none if both are cut.
+          int a = bind.segment;
+          double w = bind.weight;
+          Mat3 S = SectionSpringSet::sectionCoupling(line.axis, bind.rest_offset, line.spacing);
+          if (line.segmentCut(a)) {
+            if (w == 0.0 && a > 0 && !line.segmentCut(a - 1)) {
+              a -= 1;
+              w = 1.0;
+            } else {
+              S.setZero();
+            }
+          }
+          sys.sub.sections.add({k, o + a, o + a + 1}, w, bind.rest_offset, S, boundary_stiffness,
+                               beta * boundary_stiffness);
+        }
       }
     }
     // A centerline node with no mass left (everything bound to it simulated) and
@@ -600,7 +625,7 @@ struct LocalizedBody::Impl {
   // Sub-model elements (nodes and springs of every kind): the size the
   // pattern and analysis costs scale with.
   static double elements(const MassSpringModel& m) {
-    return m.nodeCount() + m.springs.size() + 4.0 * m.bending.size() + 2.0 * m.linear.size();
+    return m.nodeCount() + m.springs.size() + 4.0 * m.bending.size() + 2.0 * m.linear.size() + 2.0 * m.sections.size();
   }
 
   // This frame's share of a change under way: slices (build, pattern,
@@ -1030,6 +1055,8 @@ double LocalizedBody::elasticEnergy() const {
     }
     e += 0.5 * ls.stiffness[k] * stretch.squaredNorm();
   }
+  const SectionSpringSet& ss = b.active.sub.sections;
+  for (int k = 0; k < ss.size(); ++k) e += 0.5 * ss.stiffness[k] * ss.stretch(k, b.active.sub_state.x).squaredNorm();
   return e;
 }
 

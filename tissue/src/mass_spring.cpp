@@ -59,6 +59,21 @@ void validate(const MassSpringModel& model) {
     if (!std::isfinite(ls.damping[e]) || ls.damping[e] < 0) throw InputError(name("linear spring", e), "damping must be finite and >= 0");
     if (!ls.offset[e].allFinite()) throw InputError(name("linear spring", e), "non-finite offset");
   }
+  const SectionSpringSet& ss = model.sections;
+  const std::size_t sections = ss.nodes.size();
+  if (ss.weight.size() != sections || ss.offset.size() != sections || ss.coupling.size() != sections ||
+      ss.stiffness.size() != sections || ss.damping.size() != sections)
+    throw InputError("section springs", "every array must have one entry per section spring");
+  for (int e = 0; e < ss.size(); ++e) {
+    for (int k : ss.nodes[e]) {
+      if (k < 0 || k >= n) throw InputError(name("section spring", e), "node index out of range");
+    }
+    if (!std::isfinite(ss.stiffness[e]) || ss.stiffness[e] < 0) throw InputError(name("section spring", e), "stiffness must be finite and >= 0");
+    if (!std::isfinite(ss.damping[e]) || ss.damping[e] < 0) throw InputError(name("section spring", e), "damping must be finite and >= 0");
+    if (!(ss.weight[e] >= 0.0 && ss.weight[e] <= 1.0)) throw InputError(name("section spring", e), "weight must be in [0, 1]");
+    if (!ss.offset[e].allFinite() || !ss.coupling[e].allFinite())
+      throw InputError(name("section spring", e), "non-finite offset or coupling");
+  }
   const SupportSet& sup = model.supports;
   if (sup.stiffness.size() != sup.node.size()) throw InputError("supports", "node and stiffness must have one entry per support");
   for (int e = 0; e < sup.size(); ++e) {
@@ -222,6 +237,12 @@ void computeForces(const MassSpringModel& model, const Points3& x, const Points3
       if (nd[k] >= 0) f.col(nd[k]) -= a[k] * g_e;
     }
   }
+  const SectionSpringSet& ss = model.sections;
+  for (int e = 0, m = ss.size(); e < m; ++e) {
+    const Vec3 g_e = ss.stiffness[e] * ss.stretch(e, x) + ss.damping[e] * ss.combine(e, v);
+    const std::array<Mat3, 3> J = ss.jacobian(e);
+    for (int k = 0; k < 3; ++k) f.col(ss.nodes[e][k]) -= J[k].transpose() * g_e;
+  }
   const SupportSet& sup = model.supports;
   for (int e = 0, m = sup.size(); e < m; ++e) {
     const int i = sup.node[e];
@@ -250,6 +271,8 @@ double elasticEnergy(const MassSpringModel& model, const Points3& x) {
     }
     energy += 0.5 * ls.stiffness[e] * stretch.squaredNorm();
   }
+  const SectionSpringSet& ss = model.sections;
+  for (int e = 0; e < ss.size(); ++e) energy += 0.5 * ss.stiffness[e] * ss.stretch(e, x).squaredNorm();
   const SupportSet& sup = model.supports;
   for (int e = 0; e < sup.size(); ++e) {
     const int i = sup.node[e];
@@ -323,6 +346,20 @@ void appendLinearOuter(const MassSpringModel& model, double scale, Coefficient c
   }
 }
 
+template <class Coefficient>
+void appendSectionOuter(const MassSpringModel& model, double scale, Coefficient coefficient,
+                        std::vector<Eigen::Triplet<double>>& out) {
+  const SectionSpringSet& ss = model.sections;
+  for (int e = 0; e < ss.size(); ++e) {
+    const double c = scale * coefficient(e);
+    if (c == 0.0) continue;
+    const std::array<Mat3, 3> J = ss.jacobian(e);
+    for (int p = 0; p < 3; ++p) {
+      for (int q = 0; q < 3; ++q) appendBlock(out, ss.nodes[e][p], ss.nodes[e][q], c * J[p].transpose() * J[q]);
+    }
+  }
+}
+
 }  // namespace
 
 void appendStiffness(const MassSpringModel& model, const Points3& x, double scale,
@@ -340,6 +377,7 @@ void appendStiffness(const MassSpringModel& model, const Points3& x, double scal
   }
   appendBendingOuter(model, x, scale, [&](int e) { return model.bending.stiffness[e]; }, out);
   appendLinearOuter(model, scale, [&](int e) { return model.linear.stiffness[e]; }, out);
+  appendSectionOuter(model, scale, [&](int e) { return model.sections.stiffness[e]; }, out);
   const SupportSet& sup = model.supports;
   for (int e = 0; e < sup.size(); ++e) appendBlock(out, sup.node[e], sup.node[e], scale * sup.stiffness[e] * Mat3::Identity());
 }
@@ -360,6 +398,7 @@ void appendDamping(const MassSpringModel& model, const Points3& x, double scale,
   }
   appendBendingOuter(model, x, scale, [&](int e) { return model.bending.damping[e]; }, out);
   appendLinearOuter(model, scale, [&](int e) { return model.linear.damping[e]; }, out);
+  appendSectionOuter(model, scale, [&](int e) { return model.sections.damping[e]; }, out);
 }
 
 double maxEigenvalueMinvK(const MassSpringModel& model, const Points3& x, int iterations) {

@@ -62,6 +62,16 @@ SurfaceTension surfaceTension(const MassSpringModel& model, const Points3& x, co
     for (int k = 0; k < 3; ++k)
       if (nd[k] >= 0 && in[nd[k]]) out.force_W -= c[k] * f;
   }
+  const SectionSpringSet& ss = model.sections;
+  for (int e = 0; e < ss.size(); ++e) {
+    const auto& nd = ss.nodes[e];
+    if (!in[nd[0]] && !in[nd[1]] && !in[nd[2]]) continue;
+    Vec3 f = ss.stiffness[e] * ss.stretch(e, x);
+    if (damped) f += ss.damping[e] * ss.combine(e, v);
+    const std::array<Mat3, 3> J = ss.jacobian(e);
+    for (int k = 0; k < 3; ++k)
+      if (in[nd[k]]) out.force_W -= J[k].transpose() * f;
+  }
   out.magnitude = out.force_W.norm();
   return out;
 }

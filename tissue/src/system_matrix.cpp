@@ -54,6 +54,13 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
         }
       }
     }
+    for (const auto& nd : model.sections.nodes) {
+      for (int p = 0; p < 3; ++p) {
+        for (int q = 0; q < 3; ++q) {
+          if (p != q) visit(nd[p], nd[q]);
+        }
+      }
+    }
     for (const auto& [a, b] : extra_) {
       visit(a, b);
       visit(b, a);
@@ -115,7 +122,7 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
   // from it. A binary search per slot (slot()) was two thirds of a region
   // rebuild's pattern on the hybrid's systems (hinges need 16 slots, centerline columns
   // hold ~100 rows). A row missing from a column (a pinned coupling) reads -1.
-  enum : int { kSpring = 0, kHinge = 1, kLinear = 2 };
+  enum : int { kSpring = 0, kHinge = 1, kLinear = 2, kSection = 3 };
   auto code = [](int kind, int e, int q) { return (e << 4) | (kind << 2) | q; };
   std::vector<int>& incident = rows_;  // reused: the pattern's row lists are no longer needed
   count.assign(n + 1, 0);
@@ -128,6 +135,8 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
   for (const auto& nd : ls.nodes)
     for (int q = 0; q < 3; ++q)
       if (nd[q] >= 0) ++count[nd[q] + 1];
+  for (const auto& nd : model.sections.nodes)
+    for (int q = 0; q < 3; ++q) ++count[nd[q] + 1];
   for (int b = 0; b < n; ++b) count[b + 1] += count[b];
   incident.resize(count[n]);
   {
@@ -142,12 +151,16 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
     for (int e = 0; e < ls.size(); ++e)
       for (int q = 0; q < 3; ++q)
         if (ls.nodes[e][q] >= 0) incident[fill[ls.nodes[e][q]]++] = code(kLinear, e, q);
+    for (int e = 0; e < model.sections.size(); ++e)
+      for (int q = 0; q < 3; ++q) incident[fill[model.sections.nodes[e][q]]++] = code(kSection, e, q);
   }
   diagonal_.resize(n);
   spring_.resize(model.springs.size());
   bending_.resize(model.bending.size());
   linear_.resize(ls.size());
   for (auto& slots : linear_) slots.fill(-1);
+  section_.resize(model.sections.size());
+  for (auto& slots : section_) slots.fill(-1);
   std::vector<int>& pos = pos_;
   pos.assign(n, -1);
   for (int b = 0; b < n; ++b) {
@@ -169,10 +182,13 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
       } else if (kind == kHinge) {
         const auto& nd = model.bending.nodes[e];
         for (int p = 0; p < 4; ++p) bending_[e][4 * p + q] = pos[nd[p]];
-      } else {
+      } else if (kind == kLinear) {
         const auto& nd = ls.nodes[e];
         for (int p = 0; p < 3; ++p)
           if (nd[p] >= 0) linear_[e][3 * p + q] = pos[nd[p]];
+      } else {
+        const auto& nd = model.sections.nodes[e];
+        for (int p = 0; p < 3; ++p) section_[e][3 * p + q] = pos[nd[p]];
       }
     }
     for (int k = neighbour_begin_[b]; k < neighbour_begin_[b + 1]; ++k) pos[neighbours_[k]] = -1;
@@ -280,6 +296,21 @@ void SystemMatrix::assembleLinear(const MassSpringModel& model, double damping_s
       for (int q = 0; q < 3; ++q) {
         if (nd[q] < 0 || pinned_[nd[q]]) continue;
         addScaledIdentity(linear_[e][3 * p + q], nd[q], c * ls.coefficients[e][p] * ls.coefficients[e][q]);
+      }
+    }
+  }
+  // Section springs: c J_p^T J_q, constant (the springs are linear).
+  const SectionSpringSet& ss = model.sections;
+  for (int e = 0; e < ss.size(); ++e) {
+    const double c = stiffness_scale * ss.stiffness[e] + damping_scale * ss.damping[e];
+    if (c == 0.0) continue;
+    const auto& nd = ss.nodes[e];
+    const std::array<Mat3, 3> J = ss.jacobian(e);
+    for (int p = 0; p < 3; ++p) {
+      if (pinned_[nd[p]]) continue;
+      for (int q = 0; q < 3; ++q) {
+        if (pinned_[nd[q]]) continue;
+        add(section_[e][3 * p + q], nd[q], c * J[p].transpose() * J[q]);
       }
     }
   }

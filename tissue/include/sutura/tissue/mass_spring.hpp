@@ -68,6 +68,55 @@ struct LinearSpringSet {
   }
 };
 
+// Section springs: a node tied to a point carried by a centerline segment's
+// cross-section, E = 1/2 k |s|^2 with
+//   s = x_v - (1 - w) x_a - w x_b - o + S (x_b - x_a),   S = (t o^T - (t . o) I) / l,
+// t the segment's rest direction (unit), l its rest length and o the node's
+// rest offset from its point on the segment. S d is minus the first-order turn
+// of o when the segment's vector d = x_b - x_a tilts (theta = t x d / l; plane
+// sections stay plane), and vanishes at rest (d = l t). So the tether follows
+// the section's rotation, and an axial pull at offset o reaches the segment as
+// the moment of a lever of arm |o| (a transverse pair on a and b). A
+// world-frame tether (a LinearSpringSet entry with a = (1, -(1 - w), -w)) holds
+// the point at p + o unrotated instead: it resists every tilt of the section
+// and passes no moment. Linear in the positions, so its Jacobian blocks are
+// constant: J_v = I, J_a = -(1 - w) I - S, J_b = -w I + S. Exact to first order
+// in the segment's rotation.
+struct SectionSpringSet {
+  std::vector<std::array<int, 3>> nodes;  // {v, a, b}
+  std::vector<double> weight;             // w in [0, 1]
+  std::vector<Vec3> offset;               // o, m
+  std::vector<Mat3> coupling;             // S, dimensionless
+  std::vector<double> stiffness;          // N/m
+  std::vector<double> damping;            // N s/m
+
+  int size() const { return static_cast<int>(nodes.size()); }
+  // S for rest direction t (unit), offset o and rest length l (m, > 0).
+  static Mat3 sectionCoupling(const Vec3& t, const Vec3& o, double l) {
+    return (t * o.transpose() - t.dot(o) * Mat3::Identity()) / l;
+  }
+  void add(const std::array<int, 3>& n, double w, const Vec3& o, const Mat3& S, double k, double c) {
+    nodes.push_back(n);
+    weight.push_back(w);
+    offset.push_back(o);
+    coupling.push_back(S);
+    stiffness.push_back(k);
+    damping.push_back(c);
+  }
+  // The three Jacobian blocks d s / d x_{v, a, b}.
+  std::array<Mat3, 3> jacobian(int e) const {
+    const Mat3& S = coupling[e];
+    return {Mat3::Identity(), -(1.0 - weight[e]) * Mat3::Identity() - S, -weight[e] * Mat3::Identity() + S};
+  }
+  // s at positions x; combine(e, v) is its rate at velocities v.
+  Vec3 stretch(int e, const Points3& x) const { return combine(e, x) - offset[e]; }
+  Vec3 combine(int e, const Points3& x) const {
+    const auto& n = nodes[e];
+    const Vec3 d = x.col(n[2]) - x.col(n[1]);
+    return x.col(n[0]) - x.col(n[1]) - weight[e] * d + coupling[e] * d;
+  }
+};
+
 // Soft supports: node i tied to its rest position by a zero-length 3-D spring,
 // E = 1/2 k |x_i - x_rest_i|^2, force -k (x_i - x_rest_i), Hessian k I on the
 // node's diagonal block (always in the system's pattern). A clamp through soft
@@ -94,6 +143,7 @@ struct MassSpringModel {
   SpringSet springs;
   BendingSet bending;
   LinearSpringSet linear;
+  SectionSpringSet sections;
   Vec3 gravity = Vec3::Zero();      // m/s^2
   Points3 rest_positions;           // m
   // Massless free nodes are quasi-static: fine for the implicit integrators
@@ -129,7 +179,7 @@ double dihedralAngleGradient(const Vec3& e0, const Vec3& e1, const Vec3& o0, con
 void computeForces(const MassSpringModel& model, const Points3& x, const Points3& v, const Points3& f_ext,
                    Points3& f);
 
-// Springs, bending, linear springs and supports.
+// Springs, bending, linear and section springs, and supports.
 double elasticEnergy(const MassSpringModel& model, const Points3& x);
 // N, total force the soft supports exert on the tissue at x: sum -k (x_i - x_rest_i).
 Vec3 supportReaction(const MassSpringModel& model, const Points3& x);
