@@ -76,15 +76,30 @@ void projectLengths(const FreeRun& run, double l, Points3& x) {
 }
 
 // The exact pass of a free tail: follow-the-leader from its start point, every
-// segment its length to round-off.
-void exactTail(const FreeRun& run, double l, Points3& x) {
+// segment its length to round-off, each node's half-spaces kept as it is placed: its
+// direction d from the node before is turned toward u just enough that
+// u . (prev + len d - p) >= target, i.e. u . d >= c, which keeps the length (d stays a
+// unit vector). Only c > 1 (the node before lies too far behind) leaves it violated.
+void exactTail(const FreeRun& run, double l, std::span<const HalfSpace> hs, Points3& x) {
   Vec3 prev = run.p_start_W;
   Vec3 fallback = Vec3::UnitX();
   for (int k = 0; k < run.count; ++k) {
-    const Vec3 d = unitOr(x.col(run.first + k) - prev, fallback);
+    const int node = run.first + k;
+    const double len = segmentLength(run, k, l);
+    Vec3 d = unitOr(x.col(node) - prev, fallback);
+    for (const HalfSpace& h : hs) {
+      if (h.node != node || !(len > 0.0)) continue;
+      const double c = (h.target - h.u.dot(prev - h.p)) / len;
+      const double ud = h.u.dot(d);
+      if (ud >= c || c > 1.0) continue;
+      const Vec3 t = d - ud * h.u;
+      const double tn = t.norm();
+      const Vec3 t_hat = tn > 1e-300 ? Vec3(t / tn) : h.u.unitOrthogonal();
+      d = (std::max(c, -1.0) * h.u + std::sqrt(std::max(0.0, 1.0 - c * c)) * t_hat).normalized();
+    }
     fallback = d;
-    x.col(run.first + k) = prev + segmentLength(run, k, l) * d;
-    prev = x.col(run.first + k);
+    x.col(node) = prev + len * d;
+    prev = x.col(node);
   }
 }
 
@@ -214,7 +229,8 @@ ThreadContactReport respondToContacts(const ThreadContactResponseDef& def, doubl
         if (!swingAboutChord(run, hs, x_W)) ++report.runs_reverted;
         continue;
       }
-      // A free tail: alternating projections, then follow-the-leader.
+      // A free tail: alternating projections, then follow-the-leader that keeps the
+      // half-spaces.
       auto applyHalfSpaces = [&] {
         for (const HalfSpace& h : hs) {
           const double gap = h.target - h.u.dot(x_W.col(h.node) - h.p);
@@ -225,8 +241,7 @@ ThreadContactReport respondToContacts(const ThreadContactResponseDef& def, doubl
         applyHalfSpaces();
         projectLengths(run, link_length, x_W);
       }
-      applyHalfSpaces();
-      exactTail(run, link_length, x_W);
+      exactTail(run, link_length, hs, x_W);
     }
     ++report.passes;
     detect(x_W, contacts);

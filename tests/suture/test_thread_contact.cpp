@@ -6,6 +6,7 @@
 #include <sutura/collision/collision_world.hpp>
 #include <sutura/collision/thread_contact.hpp>
 #include <sutura/suture/thread_contact.hpp>
+#include <sutura/tissue/vessel.hpp>
 
 #include "suture_test_util.hpp"
 #include "support/box_surface.hpp"
@@ -137,6 +138,69 @@ TEST(ThreadContactResponse, SlackSpanAndTailComeToRestOnAFlatFace) {
   // It swung aside, not up: the span's lowest node is still far below its holes.
   EXPECT_LT(span_low, 1e-3 - 0.5e-3);
   EXPECT_LE(worstLinkError(h.model, h.state), linkRoundOff(h.state));
+}
+
+// The curved case: a slack span between two holes 0.5 mm above the top of the vessel
+// (r = 3 mm, gravity -y) sags 1.7 mm, through the wall, and the tail hangs from the
+// second hole onto it; the span must swing clear of the cylinder and the tail drape over
+// it, with several passes where a plane of one triangle does not hold for the next.
+TEST(ThreadContactResponse, SpanAndTailClearTheVesselWall) {
+  const tissue::TriangleMesh mesh = tissue::makeVessel();
+  collision::CollisionWorld world(mesh.vertices, mesh.triangles);
+  collision::ThreadCollision collider;
+  collision::ThreadContactOutput out;
+  std::vector<Vec3> holes{Vec3(0, 3.5e-3, 28e-3), Vec3(0, 3.5e-3, 32e-3)};
+  std::vector<std::uint8_t> mask;
+  auto maskOf = [&](const Points3& x) {
+    mask.assign(x.cols() - 1, 0);
+    for (int k = 0; k + 1 < x.cols(); ++k)
+      for (const Vec3& q : holes) {
+        const Vec3 a = x.col(k), d = Vec3(x.col(k + 1)) - a;
+        const double t = std::clamp((q - a).dot(d) / d.squaredNorm(), 0.0, 1.0);
+        if ((a + t * d - q).norm() <= 0.5e-3) mask[k] = 1;
+      }
+  };
+  SutureDef def;
+  def.link_count = 30;
+  def.link_length = 0.5e-3;
+  def.total_length = 15e-3;
+  def.gravity = Vec3(0, -9.81, 0);
+  const SutureModel model = makeModel(def);
+  const double r = model.thread_radius;
+  const Vec3 needle(0, 3.5e-3, 24e-3);
+  SutureState st = makeState(model, needle, Vec3::UnitZ());
+  addPuncture(model, st, holes[0], 4e-3);
+  addPuncture(model, st, holes[1], 10e-3);
+  SutureInput in;
+  in.needle_point_W = needle;
+  in.puncture_points_W = holes;
+  in.detect_contacts = [&](const Points3& x, std::vector<collision::ThreadContact>& contacts) {
+    maskOf(x);
+    collider.query(world, mesh.vertices, mesh.triangles, {x, r, mask}, out);
+    contacts = out.contacts;
+  };
+  std::vector<Event> ev;
+  int max_passes = 0, in_contact = 0;
+  double worst = 0.0;
+  for (int k = 0; k < 200; ++k) {
+    step(model, st, in, ev);
+    expectInvariants(model, st);
+    max_passes = std::max(max_passes, st.contact.passes);
+    in_contact += st.contact.contacts > 0;
+    EXPECT_EQ(st.contact.taut_contacts, 0) << "step " << k;
+    EXPECT_EQ(st.contact.runs_reverted, 0) << "step " << k;
+    std::vector<collision::ThreadContact> all;
+    maskOf(st.x_W);
+    collision::findThreadContacts(mesh.vertices, mesh.triangles, {st.x_W, r, mask}, 0.0, all);
+    for (const collision::ThreadContact& c : all) worst = std::max(worst, -c.signed_distance);
+  }
+  std::printf("vessel: %d of 200 steps in contact, up to %d passes, worst penetration left %.3g um, "
+              "unresolved steps %d\n", in_contact, max_passes, worst * 1e6, st.unresolved_contact_steps);
+  EXPECT_EQ(in_contact, 200);
+  EXPECT_EQ(st.unresolved_contact_steps, 0);
+  EXPECT_LE(worst, model.contact.tolerance * r);
+  // The holes are outside the wall, so all of the thread stays outside it.
+  for (int i = 0; i <= 30; ++i) EXPECT_GT(std::hypot(st.x_W(0, i), st.x_W(1, i)), 3e-3 - 0.2e-3) << "node " << i;
 }
 
 TEST(ThreadContactResponse, ADetectorThatFindsNothingLeavesTheStepBitIdentical) {

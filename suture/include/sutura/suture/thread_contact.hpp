@@ -14,7 +14,8 @@
 // Then, per run with a half-space:
 // - a free tail: projection_iterations rounds of (half-spaces, link lengths by
 //   Gauss-Seidel from its fixed start), then follow-the-leader from its start point,
-//   which makes every link exact to round-off;
+//   which makes every link exact to round-off, each node's direction turned just enough
+//   to keep its half-spaces (a unit direction, so the length stays exact);
 // - a slack span between two constraint points: turned rigidly about its chord by the
 //   smallest angle (either way, grid of pi/64 then bisection) that satisfies all its
 //   half-spaces. Its ends are on the axis, so every link keeps its length to round-off
