@@ -58,7 +58,9 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
     std::fprintf(trace, "step,time_s,force_ext_N,max_displacement_m,kinetic_energy_J,elastic_energy_J%s%s%s%s,wall_step_us\n",
                  tools ? ",tool_force_x_N,tool_force_y_N,tool_force_z_N,tool_torque_x_Nm,tool_torque_y_Nm,tool_torque_z_Nm"
                        : "",
-                 suture ? ",feedback_x_N,feedback_y_N,feedback_z_N,tip_tension_N,thread_tension_N,punctures" : "",
+                 suture ? ",feedback_x_N,feedback_y_N,feedback_z_N,tip_tension_N,thread_tension_N,punctures,thread_contacts,"
+                          "thread_taut_contacts"
+                        : "",
                  cutting ? ",tool_elastic_x_N,tool_elastic_y_N,tool_elastic_z_N,tool_friction_x_N,tool_friction_y_N,"
                            "tool_friction_z_N,surface_tension_N,cut_phase,components"
                          : "",
@@ -125,8 +127,9 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
       }
       if (suture) {
         const SutureReadout r = world.suture();
-        std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%d", r.feedback_W.x(), r.feedback_W.y(), r.feedback_W.z(),
-                     r.tip_tension, r.thread_on_needle_W.norm(), r.tissue_punctures);
+        std::fprintf(trace, ",%.17g,%.17g,%.17g,%.17g,%.17g,%d,%d,%d", r.feedback_W.x(), r.feedback_W.y(),
+                     r.feedback_W.z(), r.tip_tension, r.thread_on_needle_W.norm(), r.tissue_punctures, r.thread_contacts,
+                     r.thread_taut_contacts);
       }
       if (cutting) {
         const CutReadout c = world.cutting();
@@ -178,6 +181,11 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
                       {"max", *std::max_element(values.begin(), values.end())}};
     }
     out["wall_stage_us"] = stages;
+    if (scene.suture) {
+      const SutureReadout r = world.suture();
+      out["thread_contact"] = {{"taut_contact_steps", r.thread_taut_contact_steps},
+                               {"unresolved_contact_steps", r.thread_unresolved_contact_steps}};
+    }
     out["final"] = {{"max_displacement_m", world.maxDisplacement()},
                     {"kinetic_energy_J", world.kineticEnergy()},
                     {"elastic_energy_J", world.elasticEnergy()}};

@@ -98,8 +98,6 @@ void SutureStage::load(World::Impl& w, double dt) {
     thread_detect_s_ = 0.0;
     tissue_queried_ = false;
     suture::step(*thread_model_, thread_, input_, w.events);
-    // Detection alone (the response's time is the thread step's, inside "suture").
-    if (input_.detect_contacts) w.profile.stages.push_back({"thread_collision", thread_detect_s_ * 1e6});
     const suture::TensionSolution& t = thread_.tension;
     for (std::size_t c = 0; c < thread_.punctures.size(); ++c) {
       const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[c].id]];
@@ -204,6 +202,11 @@ void SutureStage::finish(World::Impl& w) {
     out_.knot_seat_arc = thread_model_->knot_seat_arc;
     out_.knot_seated = thread_.knot_seated;
     out_.tension_residual = thread_.tension.residual;
+    out_.thread_contacts = thread_.contact.contacts;
+    out_.thread_taut_contacts = thread_.contact.taut_contacts;
+    out_.thread_max_penetration = thread_.contact.max_penetration;
+    out_.thread_taut_contact_steps = thread_.taut_contact_steps;
+    out_.thread_unresolved_contact_steps = thread_.unresolved_contact_steps;
   }
 }
 

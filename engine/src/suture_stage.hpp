@@ -39,6 +39,9 @@ class SutureStage {
   void finish(World::Impl& w);
 
   SutureReadout readout() const;
+  // This step's thread-tissue detection time (s), spent inside load(): the
+  // engine books it to the collision stage.
+  double threadDetectionSeconds() const { return thread_detect_s_; }
   SutureStage(SutureStage&&) = delete;  // the thread's detector holds `this`
 
  private:

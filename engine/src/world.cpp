@@ -3,6 +3,7 @@
 #include <sutura/tissue/surface_tension.hpp>
 
 #include <algorithm>
+#include <string_view>
 
 namespace sutura {
 
@@ -51,7 +52,12 @@ bool World::step(double dt) {
   if (w.suture_stage) {  // suture stage: friction, holds, thread step and its loads, before the solve
     stage_start = Clock::now();
     w.suture_stage->load(w, dt);
-    w.profile.stages.push_back({"suture", microsecondsSince(stage_start)});
+    // The thread-tissue detection runs inside the thread's step (its response
+    // re-detects) but is collision: it is booked there, the rest stays "suture".
+    const double detect_us = 1e6 * w.suture_stage->threadDetectionSeconds();
+    for (Profile::Stage& s : w.profile.stages)
+      if (std::string_view(s.name) == "collision") s.microseconds += detect_us;
+    w.profile.stages.push_back({"suture", microsecondsSince(stage_start) - detect_us});
   }
   if (w.tissue_contact) {  // tissue-tissue contact: its springs join the solve
     stage_start = Clock::now();

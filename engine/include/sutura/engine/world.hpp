@@ -92,6 +92,16 @@ struct SutureReadout {
   bool knot_seated = false;
   double tension_residual = 0.0;    // N, Algorithm 1's force imbalance
   Points3 thread_W;                 // the thread's polyline (nodes and holes), m
+  // Thread-tissue contact this step (docs/suture.md, "Thread-tissue contact"):
+  // penetrating contacts the first detection found, those left on taut spans (a
+  // taut span is straight; wrapping it over tissue needs a wrap point, which is
+  // not supported, so it is counted and left), and the deepest penetration left
+  // on free nodes. Cumulative: steps with a taut crossing, steps left unresolved.
+  int thread_contacts = 0;
+  int thread_taut_contacts = 0;
+  double thread_max_penetration = 0.0;  // m
+  int thread_taut_contact_steps = 0;
+  int thread_unresolved_contact_steps = 0;
 };
 
 // Tissue-tissue contact (scenes with a "tissue_contact" block): this step's
