@@ -89,6 +89,7 @@ std::vector<Setting> settings() {
 struct Run {
   bool halted = false;
   tissue::IntegratorKind integrator = tissue::IntegratorKind::kFastImplicit;
+  int substeps = 1;
   bench::FrameStats frames;
   double median_window = 0.0;  // µs, median of the first kSelectionFrames frames (Table 1's run)
   bench::FrameStats cpu;  // thread CPU µs per frame: what is left once preemption is taken out of the wall time
@@ -118,6 +119,7 @@ Run runWorld(const SceneDef& scene, const bench::NodeLoads& loads, int frames) {
   world.takeEvents();
   Run r;
   r.integrator = scene.tissue.integrator.kind;
+  r.substeps = scene.tissue.integrator.substeps;
   std::vector<double> us, quiet, cpu;
   const Points3 rest_x = *world.renderData().positions;
   int region = 0;
@@ -288,16 +290,24 @@ int main(int argc, char** argv) {
       const tissue::LocalizationDef& ldef = sweep[c.setting].def;
       Run r;
       if (run == 0) {
-        // Table 1's rule: the first integrator whose run settles within 1% of the model's own static solution.
-        for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
-          r = runWorld(bench::sceneFor("region_sweep", c.model, true, c.force, kind, cal.fitted, ldef), loads, frames);
+        // Table 1's rule: the first integrator (fast implicit at 1, then 2 substeps,
+        // then implicit Euler) whose run settles within 1% of the model's own static solution.
+        const std::pair<tissue::IntegratorKind, int> candidates[] = {{tissue::IntegratorKind::kFastImplicit, 1},
+                                                                     {tissue::IntegratorKind::kFastImplicit, 2},
+                                                                     {tissue::IntegratorKind::kImplicitEuler, 1}};
+        for (const auto& [kind, substeps] : candidates) {
+          SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, kind, cal.fitted, ldef);
+          scene.tissue.integrator.substeps = substeps;
+          r = runWorld(scene, loads, frames);
           c.settle = r.halted ? -1 : bench::framesToSettle(r.deflection, c.own_static);
           if (c.settle > 0 && c.settle <= kSelectionFrames) break;
         }
         c.first = r;
         if (c.have_50ms && r.deflection.size() >= 50) c.error_50ms = r.deflection[49] / c.all_50ms - 1.0;
       } else {
-        r = runWorld(bench::sceneFor("region_sweep", c.model, true, c.force, c.first.integrator, cal.fitted, ldef), loads, frames);
+        SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, c.first.integrator, cal.fitted, ldef);
+        scene.tissue.integrator.substeps = c.first.substeps;
+        r = runWorld(scene, loads, frames);
         if (r.rebuild_frames != c.first.rebuild_frames || r.halted != c.first.halted) {
           std::fprintf(stderr, "warning: %s %s run %d: %d rebuild frames against %d in the first run\n", name(c.model),
                        sweep[c.setting].label.c_str(), run, r.rebuild_frames, c.first.rebuild_frames);
@@ -326,7 +336,7 @@ int main(int argc, char** argv) {
     const bool meets = !r.halted && median <= 50.0 && p99 <= 100.0;
     const bool meets_cpu = !r.halted && medianOf(c.cpu_median) <= 50.0 && medianOf(c.cpu_p99) <= 100.0;
     table << "| " << name(c.model) << " | " << fixed(c.force * 1e3, 0) << " | " << sweep[c.setting].label << " | "
-          << tissue::toString(r.integrator) << " | " << fixed(median, 0) << " | " << fixed(medianOf(c.median_window), 0)
+          << tissue::toString(r.integrator) << (r.substeps > 1 ? " x" + std::to_string(r.substeps) : std::string()) << " | " << fixed(median, 0) << " | " << fixed(medianOf(c.median_window), 0)
           << " | " << fixed(p99, 0) << " | "
           << fixed(medianOf(c.max), 0) << " | " << fixed(medianOf(c.quiet_max), 0) << " | "
           << fixed(medianOf(c.cpu_median), 0) << " / " << fixed(medianOf(c.cpu_p99), 0) << " / "
@@ -401,7 +411,7 @@ int main(int argc, char** argv) {
   for (std::size_t k = 0; k < units.size(); ++k) doc << (k ? ", " : "") << fixed(units[k], 1);
   doc << " µs. The other columns are deterministic (from the first run; later runs are checked for the same "
          "rebuild count).\n"
-      << "- integrator: Table 1's rule, the first of fast_implicit, implicit_euler whose run settles within 1% of "
+      << "- integrator: Table 1's rule, the first of fast_implicit, fast_implicit at 2 substeps (\"x2\"), implicit_euler whose run settles within 1% of "
          "the model's own static solution with that policy by frame "
       << kSelectionFrames << " (Table 1's run length) and stays within it to the end of the run; if neither does, "
          "implicit_euler, as in Table 1. Median µs, frames 1-" << kSelectionFrames << ": the median over Table 1's "

@@ -260,15 +260,30 @@ int main(int argc, char** argv) {
           outside = b;
         }
         // The fastest integrator that settles within 1% of the model's own static solution.
+        // Candidates in order of cost per frame: one chord iteration on the rest
+        // matrix, the same at two substeps (where one is a limit cycle around
+        // the static state, as for the hybrid's 5 mm regions at LF 50 mN), then
+        // Newton.
+        struct Candidate {
+          tissue::IntegratorKind kind;
+          int substeps;
+        };
+        constexpr Candidate kCandidates[] = {{tissue::IntegratorKind::kFastImplicit, 1},
+                                             {tissue::IntegratorKind::kFastImplicit, 2},
+                                             {tissue::IntegratorKind::kImplicitEuler, 1}};
         Run run;
-        tissue::IntegratorKind used = tissue::IntegratorKind::kFastImplicit;
+        Candidate used = kCandidates[0];
         int settle = -1;
-        for (tissue::IntegratorKind kind : {tissue::IntegratorKind::kFastImplicit, tissue::IntegratorKind::kImplicitEuler}) {
-          used = kind;
-          run = runWorld(bench::sceneFor("table1", model, local, F, kind, cal.fitted, variant.localization), loads, frames);
+        for (const Candidate& c : kCandidates) {
+          used = c;
+          SceneDef scene = bench::sceneFor("table1", model, local, F, c.kind, cal.fitted, variant.localization);
+          scene.tissue.integrator.substeps = c.substeps;
+          run = runWorld(scene, loads, frames);
           settle = run.halted ? -1 : bench::framesToSettle(run.deflection, own_static);
           if (settle > 0) break;
         }
+        const std::string integrator =
+            std::string(tissue::toString(used.kind)) + (used.substeps > 1 ? " x" + std::to_string(used.substeps) : "");
         double error_50ms = 0.0;
         if (reference != nullptr && frames >= 50) {
           const Run& all = reference->all_run;
@@ -277,7 +292,7 @@ int main(int argc, char** argv) {
         char row[1024];
         std::snprintf(row, sizeof row,
                       "| %s | %s | %.0f | %s | %.0f | %.0f | %.0f | %.2f | %.2f | %s | %s | %.4f | %.4f | %+.1f%% | %+.1f%% | %+.1f%% | %s | %s | %s|\n",
-                      variant.label, local ? "LF" : "GF", F * 1e3, tissue::toString(used), run.frames.median,
+                      variant.label, local ? "LF" : "GF", F * 1e3, integrator.c_str(), run.frames.median,
                       run.frames.p99, run.frames.max, run.frames.median / unit_us, run.frames.p99 / unit_us,
                       settle > 0 ? std::to_string(settle).c_str() : (run.halted ? "halted" : "no"),
                       bench::periodTwo(run.deflection) ? "yes" : "no", run.deflection.empty() ? 0.0 : run.deflection.back() * 1e3,
@@ -332,7 +347,7 @@ int main(int argc, char** argv) {
       << cal.fitted.stretch_stiffness << " N/m, bending " << cal.fitted.bending_stiffness << " N/m, radial "
       << cal.fitted.radial_stiffness << " N/m; fit residuals: stretch " << cal.stretch_residual << ", bending (whole hybrid) "
       << cal.bending_residual << ", indentation " << cal.indentation_residual << ".\n"
-      << "- integrator: the first of fast_implicit, implicit_euler whose run settles within 1% of the model's own static solution.\n"
+      << "- integrator: the first of fast_implicit, fast_implicit at 2 substeps (\"x2\"), implicit_euler whose run settles within 1% of the model's own static solution.\n"
       << "- localization error: the model with its regions against the same model with every vertex simulated (static, converged; and at t = 50 ms).\n"
       << "- model error: 1 mN across the mid-span ring against the thin-walled tube (Timoshenko " << timoshenko * 1e3 << " mm).\n"
       << "- hybrid, 5 mm regions: the same hybrid model and calibration with fixed regions (initial_radius 5 mm, "
