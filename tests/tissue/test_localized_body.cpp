@@ -110,6 +110,53 @@ TEST(LocalizedBody, HybridUnderGlobalLoadMatchesTheFullModel) {
   EXPECT_NEAR(d_hybrid / midSpan(hybrid_all.positions()), 1.0, 0.10);
 }
 
+// The same GF case (20 mN) with small fixed regions (5 mm, one per loaded
+// vertex, 518 vertices): the global response goes through the centerline, so
+// the mid-span still follows the full model and the wall outside every region
+// moves about as far as in the fully simulated hybrid (the Fig 1B
+// point). With world-frame boundary tethers (held unrotated, no moment passed
+// on) these were 0.47 and 0.49.
+TEST(LocalizedBody, HybridWithSmallRegionsCarriesTheGlobalLoadThroughTheCenterline) {
+  const Vessel& v = vessel();
+  const std::vector<int> loaded = gfVertices();
+  const double per_vertex = 0.02 / loaded.size();
+  auto load = [&](Points3& f) {
+    for (int i : loaded) f.col(i) = Vec3(0, -per_vertex, 0);
+  };
+  MassSpringState full = makeState(v.surface);
+  load(full.f_ext);
+  ASSERT_LT(solveStatic(v.surface, full, 1e-11), 1e-9);
+  auto midSpan = [&](const Points3& x) {
+    double d = 0;
+    for (int k = 0; k < v.def.around; ++k) d -= (x(1, 28 * v.def.around + k) - v.surface.rest_positions(1, 28 * v.def.around + k)) / v.def.around;
+    return d;
+  };
+  LocalizationDef small;
+  small.initial_radius = 5e-3;
+  small.growth_step = 0.0;
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, small, IntegratorDef{});
+  load(hybrid.externalForces());
+  hybrid.solveStatic(1e-11);
+  LocalizationDef all;
+  all.simulate_all = true;
+  LocalizedBody hybrid_all(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, all, IntegratorDef{});
+  load(hybrid_all.externalForces());
+  hybrid_all.solveStatic(1e-11);
+  std::vector<std::uint8_t> in(v.mesh.vertexCount(), 0);
+  for (int i : hybrid.regionVertices()) in[i] = 1;
+  double moved = 0, reference = 0;
+  for (int i = 0; i < v.mesh.vertexCount(); ++i) {
+    if (in[i] || v.surface.pinned[i]) continue;
+    moved += (hybrid.positions().col(i) - v.surface.rest_positions.col(i)).norm();
+    reference += (hybrid_all.positions().col(i) - v.surface.rest_positions.col(i)).norm();
+  }
+  const double mid = midSpan(hybrid.positions()) / midSpan(full.x);
+  std::printf("GF 20 mN, fixed 5 mm regions (%zu vertices): mid-span %.3f of the full model, outside motion %.3f of the "
+              "fully simulated hybrid\n", hybrid.regionVertices().size(), mid, moved / reference);
+  EXPECT_NEAR(mid, 1.0, 0.10);
+  EXPECT_GT(moved / reference, 0.85);
+}
+
 // 20 mN sliding 20 mm along the axis at 10 mm/s on the line of vertex k = 0
 // of every ring, shared linearly between the two nearest rings so it moves
 // smoothly: the region follows it, with no energy jump at a region change.

@@ -1,7 +1,10 @@
+#include <sutura/tissue/detail/system_matrix.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/mass_spring.hpp>
 
 #include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
 
 #include <cmath>
 #include <numbers>
@@ -179,6 +182,144 @@ TEST(MassSpring, ValidateRejectsBadParameters) {
   }
   model = oscillator(1e-6, std::numeric_limits<double>::infinity(), 0.0);
   EXPECT_THROW(validate(model), InputError);
+}
+
+
+// A section spring: node 0 on a tube's wall at offset o (3 mm, along y) from
+// the point at w = 0.3 of a 1 mm centerline segment from node 1 to node 2
+// along z; node 3 is a spare node the spring does not touch.
+MassSpringModel sectionSpring(double k, double c) {
+  MassSpringModel model;
+  model.mass = {1e-6, 1e-6, 1e-6, 1e-6};
+  model.drag = {0, 0, 0, 0};
+  model.pinned = {0, 0, 0, 0};
+  model.rest_positions = Points3::Zero(3, 4);
+  const Vec3 t = Vec3::UnitZ(), o(0, 3e-3, 0);
+  model.rest_positions.col(1) = Vec3(0, 0, 0);
+  model.rest_positions.col(2) = 1e-3 * t;
+  model.rest_positions.col(0) = 0.3e-3 * t + o;
+  model.rest_positions.col(3) = Vec3(1e-3, 1e-3, 1e-3);
+  model.sections.add({0, 1, 2}, 0.3, o, SectionSpringSet::sectionCoupling(t, o, 1e-3), k, c);
+  return model;
+}
+
+Points3 rotated(const Points3& x, const Eigen::AngleAxisd& r, const Vec3& about) {
+  Points3 out = x;
+  for (int i = 0; i < x.cols(); ++i) out.col(i) = about + r * (x.col(i) - about);
+  return out;
+}
+
+// At rest the spring is slack; it is translation-invariant exactly and
+// rotation-invariant to first order (the whole cross-section turning with its
+// segment leaves a stretch of order |o| phi^2), where a world-frame tether
+// would stretch by |o| phi.
+TEST(SectionSpring, FollowsTheSectionsRotationToFirstOrder) {
+  const MassSpringModel m = sectionSpring(100.0, 0.0);
+  const SectionSpringSet& ss = m.sections;
+  EXPECT_LT(ss.stretch(0, m.rest_positions).norm(), 1e-18);
+  Points3 moved = m.rest_positions;
+  for (int i = 0; i < 4; ++i) moved.col(i) += Vec3(2e-3, -1e-3, 5e-4);
+  EXPECT_LT(ss.stretch(0, moved).norm(), 1e-18);
+  const Vec3 about = m.rest_positions.col(1);
+  for (double phi : {1e-3, 1e-2, 1e-1}) {
+    // Bending about x tilts the segment toward the offset's direction (y).
+    const Points3 x = rotated(m.rest_positions, Eigen::AngleAxisd(phi, Vec3::UnitX()), about);
+    const double s = ss.stretch(0, x).norm();
+    const double o = 3e-3;
+    std::printf("phi %.0e rad: stretch %.3e m (|o| phi^2 / 2 = %.3e, world-frame tether %.3e)\n", phi, s,
+                0.5 * o * phi * phi, (x.col(0) - (0.7 * x.col(1) + 0.3 * x.col(2)) - Vec3(0, o, 0)).norm());
+    EXPECT_NEAR(s, 0.5 * o * phi * phi, 0.2 * 0.5 * o * phi * phi + 1e-15);
+    EXPECT_GT((x.col(0) - (0.7 * x.col(1) + 0.3 * x.col(2)) - Vec3(0, o, 0)).norm(), 0.9 * o * phi);
+  }
+}
+
+// Forces are minus the energy's gradient, the forces on the three nodes sum to
+// zero (no net force on the body) and their moment about any point is zero to
+// first order in the stretch, the damping force follows the same Jacobian, and
+// the spare node gets nothing.
+TEST(SectionSpring, ForcesAreTheEnergyGradientAndBalance) {
+  const MassSpringModel m = sectionSpring(250.0, 0.02);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> d(-1e-4, 1e-4);
+  for (int trial = 0; trial < 20; ++trial) {
+    Points3 x = m.rest_positions, v = Points3::Zero(3, 4), f, f_ext = Points3::Zero(3, 4);
+    for (int i = 0; i < 3; ++i) x.col(i) += Vec3(d(rng), d(rng), d(rng));
+    computeForces(m, x, v, f_ext, f);
+    EXPECT_LT((f.col(0) + f.col(1) + f.col(2)).norm(), 1e-12 * f.norm());
+    EXPECT_EQ(f.col(3).norm(), 0.0);
+    const double eps = 1e-9;
+    for (int i = 0; i < 3; ++i) {
+      for (int c = 0; c < 3; ++c) {
+        Points3 plus = x, minus = x;
+        plus(c, i) += eps;
+        minus(c, i) -= eps;
+        const double fd = -(elasticEnergy(m, plus) - elasticEnergy(m, minus)) / (2 * eps);
+        EXPECT_NEAR(f(c, i), fd, 1e-6 * f.norm()) << "node " << i << " axis " << c;
+      }
+    }
+    // Damping: with x at rest and velocities v, the force is -c J^T (J v).
+    Points3 vel = Points3::Zero(3, 4);
+    for (int i = 0; i < 3; ++i) vel.col(i) = Vec3(d(rng), d(rng), d(rng)) * 1e3;
+    computeForces(m, m.rest_positions, vel, f_ext, f);
+    const std::array<Mat3, 3> J = m.sections.jacobian(0);
+    const Vec3 rate = J[0] * vel.col(0) + J[1] * vel.col(1) + J[2] * vel.col(2);
+    for (int i = 0; i < 3; ++i) EXPECT_LT((f.col(i) + 0.02 * J[i].transpose() * rate).norm(), 1e-15);
+  }
+  // The tether's pull along the axis at offset o reaches the segment as a moment:
+  // the wall point (at +y) pulled along +z is pulled back, and the segment gets
+  // the axial pull plus a transverse pair whose moment about x is the pull's,
+  // |o| F: -l f_y(node 2) = |o| F, f_y(node 1) = -f_y(node 2).
+  Points3 x = m.rest_positions, v = Points3::Zero(3, 4), f, f_ext = Points3::Zero(3, 4);
+  x(2, 0) += 1e-5;  // the wall point pulled 10 um along +z
+  computeForces(m, x, v, f_ext, f);
+  const double pull = 250.0 * 1e-5, o = 3e-3, l = 1e-3;
+  EXPECT_NEAR(f(2, 0), -pull, 1e-12);
+  EXPECT_NEAR(f(2, 1) + f(2, 2), pull, 1e-12);
+  EXPECT_NEAR(-l * f(1, 2), o * pull, 1e-15);
+  EXPECT_NEAR(f(1, 1) + f(1, 2), 0.0, 1e-12);
+}
+
+// The system matrix holds exactly the stiffness triplets' blocks (c J_p^T J_q),
+// so the implicit solve and the force pass agree.
+TEST(SectionSpring, SystemMatrixMatchesTheStiffnessTriplets) {
+  MassSpringModel m = sectionSpring(250.0, 0.02);
+  m.springs.add(1, 2, 1e3, 1e-3, 0.0);  // something else in the pattern too
+  detail::SystemMatrix system(m);
+  system.assemble(m, m.rest_positions, 1.0, 0.5, 2.0);
+  std::vector<Eigen::Triplet<double>> t;
+  appendStiffness(m, m.rest_positions, 2.0, t);
+  appendDamping(m, m.rest_positions, 0.5, t);
+  for (int i = 0; i < m.nodeCount(); ++i)
+    for (int r = 0; r < 3; ++r) t.emplace_back(3 * i + r, 3 * i + r, m.mass[i]);
+  Eigen::SparseMatrix<double> A(3 * m.nodeCount(), 3 * m.nodeCount());
+  A.setFromTriplets(t.begin(), t.end());
+  EXPECT_LT((Eigen::MatrixXd(system.matrix()) - Eigen::MatrixXd(A)).norm(), 1e-12 * Eigen::MatrixXd(A).norm());
+}
+
+TEST(SectionSpring, ValidateNamesTheBadSpring) {
+  auto expectBad = [](MassSpringModel m, const std::string& where) {
+    try {
+      validate(m);
+      FAIL() << "accepted";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.where(), where);
+    }
+  };
+  MassSpringModel m = sectionSpring(100.0, 0.0);
+  EXPECT_NO_THROW(validate(m));
+  m.sections.nodes[0][2] = 9;
+  expectBad(m, "section spring 0");
+  m = sectionSpring(-1.0, 0.0);
+  expectBad(m, "section spring 0");
+  m = sectionSpring(100.0, 0.0);
+  m.sections.weight[0] = 1.5;
+  expectBad(m, "section spring 0");
+  m = sectionSpring(100.0, 0.0);
+  m.sections.coupling[0](0, 0) = std::nan("");
+  expectBad(m, "section spring 0");
+  m = sectionSpring(100.0, 0.0);
+  m.sections.damping.pop_back();
+  expectBad(m, "section springs");
 }
 
 }  // namespace
