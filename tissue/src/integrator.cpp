@@ -416,9 +416,13 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         // the cut vessel's fracture step refactoring at every iteration spent
         // 11 factorisations (~70 ms) at a twofold rate that a fresh tangent did
         // not improve; the first step after an edit made a second one to win
-        // one or two iterations.
+        // one or two iterations. Only while the iteration still converges at
+        // least twofold: slower than that (the blade's friction phase, stiff
+        // contact springs changing between iterations) the projection fails,
+        // and keeping the factor left steps 2-24% unconverged until a random
+        // blade path (soak seed 126) blew up; those refactor as before.
         bool refactor = !s.factorised || rate > 0.25;
-        if (refactor && s.factorised && factored_at >= 0) {
+        if (refactor && s.factorised && factored_at >= 0 && rate <= 0.5) {
           const bool fresh = factored_at == it - 1;
           refactor = (!fresh || rate >= 1.0) &&
                      iterationsToTarget(res, target, rate) >
