@@ -972,7 +972,8 @@ void readPiercing(const json& j, const std::string& where, tissue::PiercingDef& 
 void readSuture(const json& j, const std::string& where, suture::SutureDef& d) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"link_count", "link_length", "total_length", "thread_radius", "knot_size",
-                               "sliding_threshold", "tension_rate", "gravity", "tail_relax_time", "max_sliding_speed"});
+                               "sliding_threshold", "tension_rate", "gravity", "tail_relax_time", "max_sliding_speed",
+                               "tissue_contact"});
   optional(j, where, "link_count", d.link_count, kInt);
   // Either length may be given alone: the other one then follows from link_count.
   if (Reader::find(j, "link_length") && !Reader::find(j, "total_length")) d.total_length = 0.0;
@@ -985,6 +986,7 @@ void readSuture(const json& j, const std::string& where, suture::SutureDef& d) {
   optional(j, where, "gravity", d.gravity, vec3In("m/s^2"));
   optional(j, where, "tail_relax_time", d.tail_relax_time, numberIn("s"));
   optional(j, where, "max_sliding_speed", d.max_sliding_speed, numberIn("m/s"));
+  optional(j, where, "tissue_contact", d.tissue_contact, kBool);
 }
 
 void readTissueContact(const json& j, const std::string& where, TissueContactDef& d) {

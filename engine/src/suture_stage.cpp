@@ -20,7 +20,7 @@ SutureStage::SutureStage(World::Impl& w) : def_(w.scene.piercing.value_or(tissue
     // The thread leaves the swage backwards, along the needle's tail tangent.
     thread_ = suture::makeState(*thread_model_, s.front(), s[0] - s[1]);
     // World::Impl and this stage live at fixed addresses for the world's lifetime.
-    if (w.collision_world)
+    if (w.collision_world && w.scene.suture->tissue_contact)
       input_.detect_contacts = [this, &w](const Points3& x_W, std::vector<collision::ThreadContact>& out) {
         detectThreadContacts(w, x_W, out);
       };

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -243,6 +244,45 @@ TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
   EXPECT_EQ(run.samples.back().thread_punctures, 4);
   EXPECT_TRUE(run.samples.back().knot_seated);
   for (const Sample& s : run.samples) EXPECT_LT(s.third_law.norm(), 1e-9) << "t = " << s.t;
+}
+
+// Thread-tissue contact is on by default and reported through World::suture();
+// "tissue_contact": false turns it off (no detection, nothing reported). Both runs
+// make the first two punctures in the first second.
+TEST(SutureScene, ThreadTissueContactIsReportedAndCanBeTurnedOff) {
+  const std::string path = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture_lr.json";
+  auto run = [&](bool contact) {
+    SceneDef scene = loadSceneFile(path);
+    scene.suture->tissue_contact = contact;
+    World world(scene);
+    int steps_with_contacts = 0, most = 0;
+    for (int k = 0; k < 1000; ++k) {
+      EXPECT_TRUE(world.step());
+      const SutureReadout r = world.suture();
+      steps_with_contacts += r.thread_contacts > 0;
+      most = std::max(most, r.thread_contacts);
+      EXPECT_GE(r.thread_contacts, r.thread_taut_contacts);
+      EXPECT_GE(r.thread_max_penetration, 0.0);
+    }
+    const SutureReadout r = world.suture();
+    std::printf("tissue_contact %s: %d of 1000 steps with thread contacts (at most %d), %d taut-crossing steps, "
+                "%d unresolved, %d punctures\n", contact ? "on" : "off", steps_with_contacts, most,
+                r.thread_taut_contact_steps, r.thread_unresolved_contact_steps, r.tissue_punctures);
+    EXPECT_EQ(r.tissue_punctures, 2);
+    return std::array<int, 3>{steps_with_contacts, r.thread_taut_contact_steps, r.thread_unresolved_contact_steps};
+  };
+  const std::array<int, 3> on = run(true), off = run(false);
+  EXPECT_GT(on[0], 0);
+  EXPECT_EQ(off[0], 0);
+  EXPECT_EQ(off[1], 0);
+  EXPECT_EQ(off[2], 0);
+  try {
+    parseScene(R"({"tissue": {}, "tools": [{"kind": "needle", "keyframes": [{"time": 0, "position": [0, 0.01, 0.03]}]}],
+                   "suture": {"tissue_contact": 1}})");
+    FAIL() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "/suture/tissue_contact");
+  }
 }
 
 TEST(SutureScene, BadInputNamesTheField) {

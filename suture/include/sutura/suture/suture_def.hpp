@@ -32,6 +32,10 @@ struct SutureDef {
   // massless thread would otherwise catch up with the needle in one step; a suture is
   // drawn through tissue by hand at tens of mm/s.
   double max_sliding_speed = 0.05;  // m/s
+  // Thread-tissue contact (docs/suture.md): the engine detects the thread's links
+  // against the tissue each step and keeps the free nodes out of it. Off, the thread
+  // passes through tissue freely (the thread alone never uses it).
+  bool tissue_contact = true;
 };
 
 // Throws InputError naming the offending member ("SutureDef::link_count: ...").
