@@ -57,6 +57,22 @@ inline SceneDef sceneFor(const std::string& name, ModelKind model, bool local, d
   return s;
 }
 
+// Table 1's integrator rule: the first of these whose run settles within 1% of
+// the model's own static solution, in order of cost per frame: one chord
+// iteration on the rest matrix, the same at two substeps (where one circles the
+// static state, as for the hybrid's 5 mm regions at LF 50 mN), then Newton.
+struct IntegratorChoice {
+  tissue::IntegratorKind kind;
+  int substeps;
+};
+inline constexpr IntegratorChoice kIntegratorChoices[] = {{tissue::IntegratorKind::kFastImplicit, 1},
+                                                          {tissue::IntegratorKind::kFastImplicit, 2},
+                                                          {tissue::IntegratorKind::kImplicitEuler, 1}};
+// "fast_implicit", "fast_implicit x2", ...: the tables' integrator column.
+inline std::string integratorLabel(tissue::IntegratorKind kind, int substeps) {
+  return std::string(tissue::toString(kind)) + (substeps > 1 ? " x" + std::to_string(substeps) : std::string());
+}
+
 // Per-frame order statistics, µs. The median is the upper one for an even count
 // (not softbody_baseline.hpp's summarise, which averages the middle two), kept as
 // both tables were first generated.

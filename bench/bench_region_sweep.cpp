@@ -290,14 +290,10 @@ int main(int argc, char** argv) {
       const tissue::LocalizationDef& ldef = sweep[c.setting].def;
       Run r;
       if (run == 0) {
-        // Table 1's rule: the first integrator (fast implicit at 1, then 2 substeps,
-        // then implicit Euler) whose run settles within 1% of the model's own static solution.
-        const std::pair<tissue::IntegratorKind, int> candidates[] = {{tissue::IntegratorKind::kFastImplicit, 1},
-                                                                     {tissue::IntegratorKind::kFastImplicit, 2},
-                                                                     {tissue::IntegratorKind::kImplicitEuler, 1}};
-        for (const auto& [kind, substeps] : candidates) {
-          SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, kind, cal.fitted, ldef);
-          scene.tissue.integrator.substeps = substeps;
+        // Table 1's rule (bench::kIntegratorChoices), settled within Table 1's run length.
+        for (const bench::IntegratorChoice& choice : bench::kIntegratorChoices) {
+          SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, choice.kind, cal.fitted, ldef);
+          scene.tissue.integrator.substeps = choice.substeps;
           r = runWorld(scene, loads, frames);
           c.settle = r.halted ? -1 : bench::framesToSettle(r.deflection, c.own_static);
           if (c.settle > 0 && c.settle <= kSelectionFrames) break;
@@ -336,7 +332,7 @@ int main(int argc, char** argv) {
     const bool meets = !r.halted && median <= 50.0 && p99 <= 100.0;
     const bool meets_cpu = !r.halted && medianOf(c.cpu_median) <= 50.0 && medianOf(c.cpu_p99) <= 100.0;
     table << "| " << name(c.model) << " | " << fixed(c.force * 1e3, 0) << " | " << sweep[c.setting].label << " | "
-          << tissue::toString(r.integrator) << (r.substeps > 1 ? " x" + std::to_string(r.substeps) : std::string()) << " | " << fixed(median, 0) << " | " << fixed(medianOf(c.median_window), 0)
+          << bench::integratorLabel(r.integrator, r.substeps) << " | " << fixed(median, 0) << " | " << fixed(medianOf(c.median_window), 0)
           << " | " << fixed(p99, 0) << " | "
           << fixed(medianOf(c.max), 0) << " | " << fixed(medianOf(c.quiet_max), 0) << " | "
           << fixed(medianOf(c.cpu_median), 0) << " / " << fixed(medianOf(c.cpu_p99), 0) << " / "

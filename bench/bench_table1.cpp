@@ -260,21 +260,10 @@ int main(int argc, char** argv) {
           outside = b;
         }
         // The fastest integrator that settles within 1% of the model's own static solution.
-        // Candidates in order of cost per frame: one chord iteration on the rest
-        // matrix, the same at two substeps (where one is a limit cycle around
-        // the static state, as for the hybrid's 5 mm regions at LF 50 mN), then
-        // Newton.
-        struct Candidate {
-          tissue::IntegratorKind kind;
-          int substeps;
-        };
-        constexpr Candidate kCandidates[] = {{tissue::IntegratorKind::kFastImplicit, 1},
-                                             {tissue::IntegratorKind::kFastImplicit, 2},
-                                             {tissue::IntegratorKind::kImplicitEuler, 1}};
         Run run;
-        Candidate used = kCandidates[0];
+        bench::IntegratorChoice used = bench::kIntegratorChoices[0];
         int settle = -1;
-        for (const Candidate& c : kCandidates) {
+        for (const bench::IntegratorChoice& c : bench::kIntegratorChoices) {
           used = c;
           SceneDef scene = bench::sceneFor("table1", model, local, F, c.kind, cal.fitted, variant.localization);
           scene.tissue.integrator.substeps = c.substeps;
@@ -282,8 +271,7 @@ int main(int argc, char** argv) {
           settle = run.halted ? -1 : bench::framesToSettle(run.deflection, own_static);
           if (settle > 0) break;
         }
-        const std::string integrator =
-            std::string(tissue::toString(used.kind)) + (used.substeps > 1 ? " x" + std::to_string(used.substeps) : "");
+        const std::string integrator = bench::integratorLabel(used.kind, used.substeps);
         double error_50ms = 0.0;
         if (reference != nullptr && frames >= 50) {
           const Run& all = reference->all_run;

@@ -9,6 +9,7 @@
 #include <sutura/tissue/vessel.hpp>
 
 #include "support/box_surface.hpp"
+#include "support/where_of.hpp"
 
 #include <gtest/gtest.h>
 
@@ -246,14 +247,7 @@ TEST(ThreadContact, AnalyticCasesOnAFlatFace) {
   }
 }
 
-std::string whereOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.where();
-  }
-  return "accepted";
-}
+using test::whereOf;
 
 TEST(ThreadContact, BadInputNamesTheField) {
   const tissue::TriangleMesh mesh = tissue::makeVessel();

@@ -10,6 +10,7 @@
 
 #include "suture_test_util.hpp"
 #include "support/box_surface.hpp"
+#include "support/where_of.hpp"
 
 #include <cstring>
 #include <functional>
@@ -232,20 +233,23 @@ TEST(ThreadContactResponse, ADetectorThatFindsNothingLeavesTheStepBitIdentical) 
   EXPECT_EQ(ev_plain.size(), ev_with.size());
 }
 
+// A thread leaving the needle point along `direction`, through one hole, the
+// needle held where it is.
+SutureScene throughOneHole(const SutureModel& model, const Vec3& needle, const Vec3& direction, const Vec3& hole) {
+  SutureScene sc{model, makeState(model, needle, direction), {}};
+  addPuncture(model, sc.state, hole, (hole - needle).norm());
+  sc.input.needle_point_W = needle;
+  sc.input.puncture_points_W = {hole};
+  return sc;
+}
+
 TEST(ThreadContactResponse, ATautSpanThroughTissueIsCountedNotMoved) {
   // Needle and holes above the face; the taut needle span dives through the block's
   // top face between its ends (the needle 1 mm below the face, the hole 1 mm above).
   SutureDef def = hangingDef();
   const SutureModel model = makeModel(def);
   const Vec3 needle(-6e-3, 0, -1e-3), hole(0, 0, 1e-3);
-  auto make = [&] {
-    SutureScene sc{model, makeState(model, needle, Vec3::UnitX()), {}};
-    addPuncture(model, sc.state, hole, (hole - needle).norm());
-    sc.input.needle_point_W = needle;
-    sc.input.puncture_points_W = {hole};
-    return sc;
-  };
-  SutureScene plain = make(), with = make();
+  SutureScene plain = throughOneHole(model, needle, Vec3::UnitX(), hole), with = plain;
   Block block;
   block.holes = {hole};
   with.input.detect_contacts = block.detector(model.thread_radius);
@@ -272,14 +276,7 @@ TEST(ThreadContactResponse, LinksThroughAnExcludedHoleGiveNoContact) {
   def.total_length = 10e-3;  // 5 mm above the face, 5 mm below, inside the 10 mm block
   const SutureModel model = makeModel(def);
   const Vec3 needle(0, 0, 5e-3), hole(0.3e-3, 0.2e-3, 0.0);
-  auto make = [&] {
-    SutureScene sc{model, makeState(model, needle, Vec3(0, 0, -1)), {}};
-    addPuncture(model, sc.state, hole, (hole - needle).norm());
-    sc.input.needle_point_W = needle;
-    sc.input.puncture_points_W = {hole};
-    return sc;
-  };
-  SutureScene plain = make(), with = make();
+  SutureScene plain = throughOneHole(model, needle, Vec3(0, 0, -1), hole), with = plain;
   Block block;
   block.holes = {hole};
   with.input.detect_contacts = block.detector(model.thread_radius);
@@ -299,14 +296,7 @@ TEST(ThreadContactResponse, LinksThroughAnExcludedHoleGiveNoContact) {
   for (const collision::ThreadContact& c : contacts) EXPECT_LT(with.state.x_W.col(c.link).norm(), 2e-3);
 }
 
-std::string whereOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.where();
-  }
-  return "accepted";
-}
+using test::whereOf;
 
 TEST(ThreadContactResponse, BadInputNamesTheField) {
   Points3 x = Points3::Zero(3, 5);

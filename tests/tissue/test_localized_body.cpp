@@ -36,6 +36,41 @@ const CenterlineCalibration& calibration() {
 // The 10 GF vertices, drawn as the engine draws them (seed 1, free vertices).
 std::vector<int> gfVertices() { return drawFreeVertices(10, 1, vessel().surface.pinned); }
 
+// GF: `total` N along -y shared equally by the 10 GF vertices.
+void applyGlobalLoad(Points3& f, double total) {
+  const std::vector<int> loaded = gfVertices();
+  for (int i : loaded) f.col(i) = Vec3(0, -total / loaded.size(), 0);
+}
+
+// Mid-span deflection: the mean -y motion of the mid ring (ring 28), m.
+double midSpan(const Points3& x) {
+  const Vessel& v = vessel();
+  double d = 0;
+  for (int k = 0; k < v.def.around; ++k) {
+    const int i = 28 * v.def.around + k;
+    d -= (x(1, i) - v.surface.rest_positions(1, i)) / v.def.around;
+  }
+  return d;
+}
+
+// Static equilibrium under GF: the full surface model, and a localized body with a policy.
+Points3 surfaceUnderGlobalLoad(double total) {
+  MassSpringState full = makeState(vessel().surface);
+  applyGlobalLoad(full.f_ext, total);
+  EXPECT_LT(solveStatic(vessel().surface, full, 1e-11), 1e-9);
+  return full.x;
+}
+Points3 localizedUnderGlobalLoad(LocalizedKind kind, const LocalizationDef& ldef, double total,
+                                 std::vector<int>* region = nullptr) {
+  const Vessel& v = vessel();
+  LocalizedBody body(v.mesh, v.surface, kind, kind == LocalizedKind::kHybrid ? calibration().fitted : CenterlineDef{}, ldef,
+                     IntegratorDef{});
+  applyGlobalLoad(body.externalForces(), total);
+  body.solveStatic(1e-11);
+  if (region) *region = body.regionVertices();
+  return body.positions();
+}
+
 TEST(LocalizedBody, CalibrationFitsTheThreeTargets) {
   const CenterlineCalibration& c = calibration();
   std::printf("calibration: k_s %.4g N/m, k_b %.4g N/m, k_r %.4g N/m; residuals stretch %.2e, bending %.3f, indentation %.3f\n",
@@ -74,40 +109,18 @@ TEST(LocalizedBody, LRMovesNothingOutsideItsRegion) {
 // Under GF (10 vertices, seed 1, 50 mN) the hybrid's mid-span deflection is
 // within 10% of the full surface model's.
 TEST(LocalizedBody, HybridUnderGlobalLoadMatchesTheFullModel) {
-  const Vessel& v = vessel();
-  const std::vector<int> loaded = gfVertices();
-  const double per_vertex = 0.05 / loaded.size();
-  auto load = [&](Points3& f) {
-    for (int i : loaded) f.col(i) = Vec3(0, -per_vertex, 0);
-  };
-  // Full surface, every vertex.
-  MassSpringState full = makeState(v.surface);
-  load(full.f_ext);
-  ASSERT_LT(solveStatic(v.surface, full, 1e-11), 1e-9);
-  // Mid-span deflection: the mean -y motion of the mid ring.
-  auto midSpan = [&](const Points3& x) {
-    double d = 0;
-    for (int k = 0; k < v.def.around; ++k) d -= (x(1, 28 * v.def.around + k) - v.surface.rest_positions(1, 28 * v.def.around + k)) / v.def.around;
-    return d;
-  };
-  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, LocalizationDef{}, IntegratorDef{});
-  load(hybrid.externalForces());
-  hybrid.solveStatic(1e-11);
   LocalizationDef all;
   all.simulate_all = true;
-  LocalizedBody hybrid_all(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, all, IntegratorDef{});
-  load(hybrid_all.externalForces());
-  hybrid_all.solveStatic(1e-11);
-  LocalizedBody lr(v.mesh, v.surface, LocalizedKind::kLR, {}, LocalizationDef{}, IntegratorDef{});
-  load(lr.externalForces());
-  lr.solveStatic(1e-11);
-
-  const double d_full = midSpan(full.x), d_hybrid = midSpan(hybrid.positions()), d_lr = midSpan(lr.positions());
+  std::vector<int> region;
+  const double d_full = midSpan(surfaceUnderGlobalLoad(0.05));
+  const double d_hybrid = midSpan(localizedUnderGlobalLoad(LocalizedKind::kHybrid, LocalizationDef{}, 0.05, &region));
+  const double d_all = midSpan(localizedUnderGlobalLoad(LocalizedKind::kHybrid, all, 0.05));
+  const double d_lr = midSpan(localizedUnderGlobalLoad(LocalizedKind::kLR, LocalizationDef{}, 0.05));
   std::printf("GF 50 mN mid-span: full %.4e m, hybrid %.4e m (%+.1f%%), LR %.4e m (%+.1f%%), hybrid regions %zu vertices\n",
-              d_full, d_hybrid, 100 * (d_hybrid / d_full - 1), d_lr, 100 * (d_lr / d_full - 1), hybrid.regionVertices().size());
+              d_full, d_hybrid, 100 * (d_hybrid / d_full - 1), d_lr, 100 * (d_lr / d_full - 1), region.size());
   EXPECT_NEAR(d_hybrid / d_full, 1.0, 0.10);
   // The localized hybrid agrees with the fully simulated hybrid.
-  EXPECT_NEAR(d_hybrid / midSpan(hybrid_all.positions()), 1.0, 0.10);
+  EXPECT_NEAR(d_hybrid / d_all, 1.0, 0.10);
 }
 
 // The same GF case (20 mN) with small fixed regions (5 mm, one per loaded
@@ -118,41 +131,24 @@ TEST(LocalizedBody, HybridUnderGlobalLoadMatchesTheFullModel) {
 // on) these were 0.47 and 0.49.
 TEST(LocalizedBody, HybridWithSmallRegionsCarriesTheGlobalLoadThroughTheCenterline) {
   const Vessel& v = vessel();
-  const std::vector<int> loaded = gfVertices();
-  const double per_vertex = 0.02 / loaded.size();
-  auto load = [&](Points3& f) {
-    for (int i : loaded) f.col(i) = Vec3(0, -per_vertex, 0);
-  };
-  MassSpringState full = makeState(v.surface);
-  load(full.f_ext);
-  ASSERT_LT(solveStatic(v.surface, full, 1e-11), 1e-9);
-  auto midSpan = [&](const Points3& x) {
-    double d = 0;
-    for (int k = 0; k < v.def.around; ++k) d -= (x(1, 28 * v.def.around + k) - v.surface.rest_positions(1, 28 * v.def.around + k)) / v.def.around;
-    return d;
-  };
-  LocalizationDef small;
+  LocalizationDef small, all;
   small.initial_radius = 5e-3;
   small.growth_step = 0.0;
-  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, small, IntegratorDef{});
-  load(hybrid.externalForces());
-  hybrid.solveStatic(1e-11);
-  LocalizationDef all;
   all.simulate_all = true;
-  LocalizedBody hybrid_all(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, all, IntegratorDef{});
-  load(hybrid_all.externalForces());
-  hybrid_all.solveStatic(1e-11);
+  std::vector<int> region;
+  const Points3 x = localizedUnderGlobalLoad(LocalizedKind::kHybrid, small, 0.02, &region);
+  const Points3 x_all = localizedUnderGlobalLoad(LocalizedKind::kHybrid, all, 0.02);
   std::vector<std::uint8_t> in(v.mesh.vertexCount(), 0);
-  for (int i : hybrid.regionVertices()) in[i] = 1;
+  for (int i : region) in[i] = 1;
   double moved = 0, reference = 0;
   for (int i = 0; i < v.mesh.vertexCount(); ++i) {
     if (in[i] || v.surface.pinned[i]) continue;
-    moved += (hybrid.positions().col(i) - v.surface.rest_positions.col(i)).norm();
-    reference += (hybrid_all.positions().col(i) - v.surface.rest_positions.col(i)).norm();
+    moved += (x.col(i) - v.surface.rest_positions.col(i)).norm();
+    reference += (x_all.col(i) - v.surface.rest_positions.col(i)).norm();
   }
-  const double mid = midSpan(hybrid.positions()) / midSpan(full.x);
+  const double mid = midSpan(x) / midSpan(surfaceUnderGlobalLoad(0.02));
   std::printf("GF 20 mN, fixed 5 mm regions (%zu vertices): mid-span %.3f of the full model, outside motion %.3f of the "
-              "fully simulated hybrid\n", hybrid.regionVertices().size(), mid, moved / reference);
+              "fully simulated hybrid\n", region.size(), mid, moved / reference);
   EXPECT_NEAR(mid, 1.0, 0.10);
   EXPECT_GT(moved / reference, 0.85);
 }
@@ -379,10 +375,9 @@ TEST(LocalizedBody, RegionChangeSpreadOverFramesCarriesTheStateExactly) {
   fixed.change_budget_us = 100.0;
   IntegratorDef fast;
   fast.kind = IntegratorKind::kFastImplicit;
-  const std::vector<int> loaded = gfVertices();
   auto make = [&] {
     LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
-    for (int i : loaded) body.externalForces().col(i) = Vec3(0, -0.05 / loaded.size(), 0);
+    applyGlobalLoad(body.externalForces(), 0.05);
     return body;
   };
   LocalizedBody spread = make(), twin = make();
