@@ -49,7 +49,10 @@ TwoBoxes writeTwoBoxes() {
   const test::BoxSurface lower = test::boxSurface(Vec3::Zero(), h, kDiv);
   const test::BoxSurface upper = test::boxSurface(Vec3(0, 0, 2 * kHalf + kGap), h, kDiv);
   TwoBoxes out;
-  out.obj_path = std::string(SUTURA_BINARY_DIR) + "/tissue_contact_two_boxes.obj";
+  // One file per test: ctest runs this file's tests in parallel processes, and a
+  // shared path let one test read the file while another was rewriting it.
+  out.obj_path = std::string(SUTURA_BINARY_DIR) + "/tissue_contact_two_boxes_" +
+                 ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".obj";
   out.lower_count = static_cast<int>(lower.x.cols());
   out.lower_top = faceInterior(lower.x, 0, kHalf);
   out.upper_bottom = faceInterior(upper.x, out.lower_count, kHalf + kGap);
