@@ -24,69 +24,102 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
     }
   }
   extra_.assign(extra.begin(), extra.end());
-  // The block pattern straight from the elements, one sorted neighbour list per
-  // block column (counting sort, then sort + unique per column). Going through
-  // ~600k scalar triplets and setFromTriplets took ~100 ms on the vessel, and
-  // every region rebuild pays for a new pattern.
-  // Blocks coupling a pinned node stay zero (its row and column are identity),
-  // so they are left out: as explicit zeros the factorisation would still fill
-  // in behind them (the LR boundary layer is pinned).
   const LinearSpringSet& ls = model.linear;
   std::vector<int>& count = count_;
+
+  // Every element's incidences, node by node (counting sort), as codes of
+  // (element kind, element, which of its nodes): both the pattern and the
+  // element slots below are read from them.
+  enum : int { kSpring = 0, kHinge = 1, kLinear = 2, kSection = 3 };
+  auto code = [](int kind, int e, int q) { return (e << 4) | (kind << 2) | q; };
+  std::vector<int>& incident = rows_;
   count.assign(n + 1, 0);
-  auto forEachCoupling = [&](auto&& visit) {
-    for (int i = 0; i < n; ++i) visit(i, i);
-    for (int e = 0; e < model.springs.size(); ++e) {
-      visit(model.springs.i[e], model.springs.j[e]);
-      visit(model.springs.j[e], model.springs.i[e]);
-    }
-    for (const auto& nd : model.bending.nodes) {
-      for (int p = 0; p < 4; ++p) {
-        for (int q = 0; q < 4; ++q) {
-          if (p != q) visit(nd[p], nd[q]);
-        }
-      }
-    }
-    for (const auto& nd : ls.nodes) {
-      for (int p = 0; p < 3; ++p) {
-        for (int q = 0; q < 3; ++q) {
-          if (p != q && nd[p] >= 0 && nd[q] >= 0) visit(nd[p], nd[q]);
-        }
-      }
-    }
-    for (const auto& nd : model.sections.nodes) {
-      for (int p = 0; p < 3; ++p) {
-        for (int q = 0; q < 3; ++q) {
-          if (p != q) visit(nd[p], nd[q]);
-        }
-      }
-    }
-    for (const auto& [a, b] : extra_) {
-      visit(a, b);
-      visit(b, a);
-    }
-  };
-  auto forEachBlock = [&](auto&& visit) {
-    forEachCoupling([&](int a, int b) {
-      if (a == b || (!pinned_[a] && !pinned_[b])) visit(a, b);
-    });
-  };
-  forEachBlock([&](int, int b) { ++count[b + 1]; });
+  for (int e = 0; e < model.springs.size(); ++e) {
+    ++count[model.springs.i[e] + 1];
+    ++count[model.springs.j[e] + 1];
+  }
+  for (const auto& nd : model.bending.nodes)
+    for (int q = 0; q < 4; ++q) ++count[nd[q] + 1];
+  for (const auto& nd : ls.nodes)
+    for (int q = 0; q < 3; ++q)
+      if (nd[q] >= 0) ++count[nd[q] + 1];
+  for (const auto& nd : model.sections.nodes)
+    for (int q = 0; q < 3; ++q) ++count[nd[q] + 1];
   for (int b = 0; b < n; ++b) count[b + 1] += count[b];
-  std::vector<int>& rows = rows_;
-  rows.resize(count[n]);
+  incident.resize(count[n]);
   {
     std::vector<int>& fill = fill_;
     fill.assign(count.begin(), count.end() - 1);
-    forEachBlock([&](int a, int b) { rows[fill[b]++] = a; });
+    for (int e = 0; e < model.springs.size(); ++e) {
+      incident[fill[model.springs.i[e]]++] = code(kSpring, e, 0);
+      incident[fill[model.springs.j[e]]++] = code(kSpring, e, 1);
+    }
+    for (int e = 0; e < model.bending.size(); ++e)
+      for (int q = 0; q < 4; ++q) incident[fill[model.bending.nodes[e][q]]++] = code(kHinge, e, q);
+    for (int e = 0; e < ls.size(); ++e)
+      for (int q = 0; q < 3; ++q)
+        if (ls.nodes[e][q] >= 0) incident[fill[ls.nodes[e][q]]++] = code(kLinear, e, q);
+    for (int e = 0; e < model.sections.size(); ++e)
+      for (int q = 0; q < 3; ++q) incident[fill[model.sections.nodes[e][q]]++] = code(kSection, e, q);
   }
+  // The extra pairs by column (both directions); only contact patterns have any.
+  std::vector<int> extra_begin, extra_rows;
+  if (!extra_.empty()) {
+    extra_begin.assign(n + 1, 0);
+    for (const auto& [a, b] : extra_) {
+      ++extra_begin[a + 1];
+      ++extra_begin[b + 1];
+    }
+    for (int b = 0; b < n; ++b) extra_begin[b + 1] += extra_begin[b];
+    extra_rows.resize(extra_begin[n]);
+    std::vector<int> at(extra_begin.begin(), extra_begin.end() - 1);
+    for (const auto& [a, b] : extra_) {
+      extra_rows[at[a]++] = b;
+      extra_rows[at[b]++] = a;
+    }
+  }
+
+  // The block pattern, one sorted neighbour list per block column, gathered
+  // from the column's incident elements with a stamp per node, so that the
+  // many repeats (an edge is in its spring and up to five hinges) cost a
+  // compare, not a slot in a list to sort. (A first version sorted and
+  // uniqued every coupling of every element: on the hybrid's 852-node region
+  // system that was 180 of the pattern's 310 us.) Blocks coupling a pinned
+  // node stay zero (its row and column are identity), so they are left out:
+  // as explicit zeros the factorisation would still fill in behind them (the
+  // LR boundary layer is pinned).
+  std::vector<int>& stamp = fill_;  // reused: the fill positions are no longer needed
+  stamp.assign(n, -1);
   neighbour_begin_.assign(n + 1, 0);
   neighbours_.clear();
   for (int b = 0; b < n; ++b) {
-    auto first = rows.begin() + count[b], last = rows.begin() + count[b + 1];
-    std::sort(first, last);
-    last = std::unique(first, last);
-    neighbours_.insert(neighbours_.end(), first, last);
+    const std::size_t first = neighbours_.size();
+    neighbours_.push_back(b);
+    stamp[b] = b;
+    if (!pinned_[b]) {
+      auto visit = [&](int a) {
+        if (a >= 0 && stamp[a] != b && !pinned_[a]) {
+          stamp[a] = b;
+          neighbours_.push_back(a);
+        }
+      };
+      for (int k = count[b]; k < count[b + 1]; ++k) {
+        const int e = incident[k] >> 4, kind = (incident[k] >> 2) & 3;
+        if (kind == kSpring) {
+          visit(model.springs.i[e]);
+          visit(model.springs.j[e]);
+        } else if (kind == kHinge) {
+          for (int p : model.bending.nodes[e]) visit(p);
+        } else if (kind == kLinear) {
+          for (int p : ls.nodes[e]) visit(p);
+        } else {
+          for (int p : model.sections.nodes[e]) visit(p);
+        }
+      }
+      if (!extra_.empty())
+        for (int k = extra_begin[b]; k < extra_begin[b + 1]; ++k) visit(extra_rows[k]);
+    }
+    std::sort(neighbours_.begin() + static_cast<std::ptrdiff_t>(first), neighbours_.end());
     neighbour_begin_[b + 1] = static_cast<int>(neighbours_.size());
   }
 
@@ -122,38 +155,6 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
   // from it. A binary search per slot (slot()) was two thirds of a region
   // rebuild's pattern on the hybrid's systems (hinges need 16 slots, centerline columns
   // hold ~100 rows). A row missing from a column (a pinned coupling) reads -1.
-  enum : int { kSpring = 0, kHinge = 1, kLinear = 2, kSection = 3 };
-  auto code = [](int kind, int e, int q) { return (e << 4) | (kind << 2) | q; };
-  std::vector<int>& incident = rows_;  // reused: the pattern's row lists are no longer needed
-  count.assign(n + 1, 0);
-  for (int e = 0; e < model.springs.size(); ++e) {
-    ++count[model.springs.i[e] + 1];
-    ++count[model.springs.j[e] + 1];
-  }
-  for (const auto& nd : model.bending.nodes)
-    for (int q = 0; q < 4; ++q) ++count[nd[q] + 1];
-  for (const auto& nd : ls.nodes)
-    for (int q = 0; q < 3; ++q)
-      if (nd[q] >= 0) ++count[nd[q] + 1];
-  for (const auto& nd : model.sections.nodes)
-    for (int q = 0; q < 3; ++q) ++count[nd[q] + 1];
-  for (int b = 0; b < n; ++b) count[b + 1] += count[b];
-  incident.resize(count[n]);
-  {
-    std::vector<int>& fill = fill_;
-    fill.assign(count.begin(), count.end() - 1);
-    for (int e = 0; e < model.springs.size(); ++e) {
-      incident[fill[model.springs.i[e]]++] = code(kSpring, e, 0);
-      incident[fill[model.springs.j[e]]++] = code(kSpring, e, 1);
-    }
-    for (int e = 0; e < model.bending.size(); ++e)
-      for (int q = 0; q < 4; ++q) incident[fill[model.bending.nodes[e][q]]++] = code(kHinge, e, q);
-    for (int e = 0; e < ls.size(); ++e)
-      for (int q = 0; q < 3; ++q)
-        if (ls.nodes[e][q] >= 0) incident[fill[ls.nodes[e][q]]++] = code(kLinear, e, q);
-    for (int e = 0; e < model.sections.size(); ++e)
-      for (int q = 0; q < 3; ++q) incident[fill[model.sections.nodes[e][q]]++] = code(kSection, e, q);
-  }
   diagonal_.resize(n);
   spring_.resize(model.springs.size());
   bending_.resize(model.bending.size());
