@@ -6,9 +6,11 @@
 #include <Eigen/SparseCholesky>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cmath>
+#include <cstdint>
 #include <random>
 
 namespace sutura::tissue {
@@ -185,6 +187,81 @@ TEST(BlockLdlt, RefusesAnIndefiniteMatrix) {
   block.analyze(system);
   EXPECT_FALSE(block.factorize(system));
   EXPECT_FALSE(block.factorized());
+}
+
+// The factorisation in slices (as Integrator::prepare spreads it over frames)
+// is the one-shot factorisation: the same solve, bit for bit, whatever the
+// slice size, including the solve's pivot reciprocals.
+TEST(BlockLdlt, SlicedFactorisationSolvesBitForBitLikeTheOneShot) {
+  const ClampedVessel v((MaterialDef()));
+  detail::SystemMatrix system(v.model);
+  system.assemble(v.model, v.model.rest_positions, 1.0, 1e-3, 1e-6);
+  detail::BlockLdlt whole;
+  whole.analyze(system);
+  ASSERT_TRUE(whole.factorize(system));
+  const Eigen::VectorXd b = randomVector(system.matrix().rows(), 3);
+  Eigen::VectorXd x_whole;
+  whole.solve(b, x_whole);
+  for (const std::int64_t slice : {std::int64_t{1}, whole.factorUpdates() / 7, whole.factorUpdates() / 2}) {
+    detail::BlockLdlt sliced;
+    sliced.analyzeOrdering(system);
+    sliced.analyzeSymbolic(system);
+    sliced.beginFactorize();
+    int slices = 0;
+    detail::BlockLdlt::Progress p = detail::BlockLdlt::Progress::kMore;
+    while (p == detail::BlockLdlt::Progress::kMore) {
+      EXPECT_FALSE(sliced.factorized());
+      p = sliced.continueFactorize(system, slice);
+      ++slices;
+    }
+    ASSERT_EQ(p, detail::BlockLdlt::Progress::kDone);
+    ASSERT_TRUE(sliced.factorized());
+    EXPECT_GE(slices, 2);
+    Eigen::VectorXd x_sliced;
+    sliced.solve(b, x_sliced);
+    EXPECT_EQ((x_sliced - x_whole).cwiseAbs().maxCoeff(), 0.0) << "slice of " << slice << " updates";
+  }
+}
+
+// A stiff contact-like coupling (a spring of stiffness k between two free
+// neighbours, k h^2 up to 1e6 times the vessel's largest diagonal entry): the
+// solve (pivot reciprocals in place of divisions) stays backward stable, its
+// normwise backward error |A x - b|_inf / (|A|_1 |x|_inf) at the level of
+// machine epsilon, and it agrees with Eigen's scalar SimplicialLDLT as far as
+// the conditioning allows (the relative residual itself grows with k: 3e-8 at
+// 1e6 for both solvers, before and after the reciprocals).
+TEST(BlockLdlt, SolvesAStiffCouplingBackwardStably) {
+  const ClampedVessel v((MaterialDef()));
+  int e = 0;
+  while (v.model.pinned[v.model.springs.i[e]] || v.model.pinned[v.model.springs.j[e]]) ++e;
+  const int a = v.model.springs.i[e], c = v.model.springs.j[e];
+  detail::SystemMatrix system(v.model);
+  detail::BlockLdlt block;
+  block.analyze(system);
+  for (const double scale : {0.0, 1.0, 1e3, 1e6}) {
+    system.assemble(v.model, v.model.rest_positions, 1.0, 1e-3, 1e-6);
+    const Mat3 k = scale * system.maxDiagonal() * Mat3::Identity();
+    system.addBlock(a, a, k);
+    system.addBlock(c, c, k);
+    system.addBlock(a, c, -k);
+    system.addBlock(c, a, -k);
+    ASSERT_TRUE(block.factorize(system));
+    const Eigen::SparseMatrix<double>& A = system.matrix();
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> eigen(A);
+    ASSERT_EQ(eigen.info(), Eigen::Success);
+    const Eigen::VectorXd b = randomVector(A.rows(), 5);
+    Eigen::VectorXd x;
+    block.solve(b, x);
+    const Eigen::VectorXd x_eigen = eigen.solve(b);
+    double a_norm = 0.0;  // |A|_1, the largest column sum
+    for (Eigen::Index j = 0; j < A.cols(); ++j) a_norm = std::max(a_norm, A.col(j).cwiseAbs().sum());
+    const double backward = (A * x - b).cwiseAbs().maxCoeff() / (a_norm * x.cwiseAbs().maxCoeff());
+    const double difference = (x - x_eigen).norm() / x_eigen.norm();
+    std::printf("k h^2 = %.0e max diagonal: backward error %.2e, |x - x_eigen| / |x_eigen| %.2e\n", scale, backward,
+                difference);
+    EXPECT_LT(backward, 1e-15);
+    EXPECT_LT(difference, 1e-11 * std::max(1.0, scale));
+  }
 }
 
 // Runs `steps` 1 ms steps of a 20 mN point load and returns the final state.
