@@ -365,22 +365,6 @@ inline void lowerTransposeSolve(const double* c, double* y) {
   y[1] = (y[1] - c[5] * y[2]) / c[4];
   y[0] = (y[0] - c[1] * y[1] - c[2] * y[2]) / c[0];
 }
-// The same for the back-substitution, with `r` the reciprocals of C's
-// diagonal: a multiply in place of each division. The divisions sit on the
-// chain from one column to the next (column j's update of row j + 1 waits for
-// them), and taking them off it made the solve ~15% faster; each product
-// differs from the quotient by round-off only. (The factorisation keeps the
-// divisions: it is not bound by that chain.)
-inline void lowerSolveReciprocal(const double* c, const double* r, double* y) {
-  y[0] *= r[0];
-  y[1] = (y[1] - c[1] * y[0]) * r[1];
-  y[2] = (y[2] - c[2] * y[0] - c[5] * y[1]) * r[2];
-}
-inline void lowerTransposeSolveReciprocal(const double* c, const double* r, double* y) {
-  y[2] *= r[2];
-  y[1] = (y[1] - c[5] * y[2]) * r[1];
-  y[0] = (y[0] - c[1] * y[1] - c[2] * y[2]) * r[0];
-}
 
 }  // namespace
 
@@ -485,7 +469,6 @@ void BlockLdlt::analyzeSymbolic(const SystemMatrix& a) {
   }
   l_value_.resize(9 * static_cast<std::size_t>(nnz));
   pivot_.resize(9 * static_cast<std::size_t>(n));
-  reciprocal_.resize(3 * static_cast<std::size_t>(n));
   work_.assign(9 * static_cast<std::size_t>(n), 0.0);
   x_.resize(3 * static_cast<std::size_t>(n));
   next_row_ = 0;
@@ -553,7 +536,6 @@ BlockLdlt::Progress BlockLdlt::continueFactorize(const SystemMatrix& a, std::int
       return Progress::kFailed;
     }
     BlockMap(pivot_.data() + 9 * k) = llt.matrixL();
-    for (int c = 0; c < 3; ++c) reciprocal_[3 * k + c] = 1.0 / llt.matrixLLT()(c, c);
   }
   next_row_ = n_;
   factorized_ = true;
@@ -564,51 +546,24 @@ void BlockLdlt::solveInPlace(Eigen::Ref<Eigen::VectorXd> b) const {
   using Vec = Eigen::Vector3d;
   using VecMap = Eigen::Map<Vec>;
   using ConstVecMap = Eigen::Map<const Vec>;
-  // The factor through local pointers: through the members the compiler
-  // reloaded the data pointers and each column's end after every store to x.
-  const int n = n_;
   double* x = x_.data();
   const double* lx = l_value_.data();
-  const double* pivot = pivot_.data();
-  const double* reciprocal = reciprocal_.data();
-  const int* l_begin = l_begin_.data();
-  const int* l_row = l_row_.data();
-  for (int k = 0; k < n; ++k) VecMap(x + 3 * k) = b.segment<3>(3 * perm_[k]);
+  for (int k = 0; k < n_; ++k) VecMap(x + 3 * k) = b.segment<3>(3 * perm_[k]);
   // G y = b, column by column.
-  for (int j = 0; j < n; ++j) {
+  for (int j = 0; j < n_; ++j) {
     VecMap xj(x + 3 * j);
-    lowerSolveReciprocal(pivot + 9 * j, reciprocal + 3 * j, xj.data());
+    lowerSolve(pivot_.data() + 9 * j, xj.data());
     const Vec yj = xj;
-    const int end = l_begin[j + 1];
-    for (int q = l_begin[j]; q < end; ++q) VecMap(x + 3 * l_row[q]).noalias() -= ConstBlockMap(lx + 9 * q) * yj;
+    for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) VecMap(x + 3 * l_row_[q]).noalias() -= ConstBlockMap(lx + 9 * q) * yj;
   }
-  // G^T x = y, column j gathering its rows: (G(r, j)^T x_r)_c = G(r, j)(:, c) . x_r,
-  // kept as one partial sum per term and added up after the column, so the
-  // loop has no horizontal add per block (-4 to -8% on the vessel's systems).
-  for (int j = n - 1; j >= 0; --j) {
-    double s00 = 0, s01 = 0, s02 = 0, s10 = 0, s11 = 0, s12 = 0, s20 = 0, s21 = 0, s22 = 0;
-    const int end = l_begin[j + 1];
-    for (int q = l_begin[j]; q < end; ++q) {
-      const double* l = lx + 9 * q;
-      const double* xr = x + 3 * l_row[q];
-      const double x0 = xr[0], x1 = xr[1], x2 = xr[2];
-      s00 += l[0] * x0;
-      s01 += l[1] * x1;
-      s02 += l[2] * x2;
-      s10 += l[3] * x0;
-      s11 += l[4] * x1;
-      s12 += l[5] * x2;
-      s20 += l[6] * x0;
-      s21 += l[7] * x1;
-      s22 += l[8] * x2;
-    }
-    double* xj = x + 3 * j;
-    xj[0] -= s00 + s01 + s02;
-    xj[1] -= s10 + s11 + s12;
-    xj[2] -= s20 + s21 + s22;
-    lowerTransposeSolveReciprocal(pivot + 9 * j, reciprocal + 3 * j, xj);
+  // G^T x = y, column j gathering its rows.
+  for (int j = n_ - 1; j >= 0; --j) {
+    Vec xj = ConstVecMap(x + 3 * j);
+    for (int q = l_begin_[j]; q < l_begin_[j + 1]; ++q) xj.noalias() -= ConstBlockMap(lx + 9 * q).transpose() * ConstVecMap(x + 3 * l_row_[q]);
+    lowerTransposeSolve(pivot_.data() + 9 * j, xj.data());
+    VecMap(x + 3 * j) = xj;
   }
-  for (int k = 0; k < n; ++k) b.segment<3>(3 * perm_[k]) = ConstVecMap(x + 3 * k);
+  for (int k = 0; k < n_; ++k) b.segment<3>(3 * perm_[k]) = ConstVecMap(x + 3 * k);
 }
 
 }  // namespace sutura::tissue::detail

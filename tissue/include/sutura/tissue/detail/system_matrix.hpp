@@ -139,7 +139,6 @@ class BlockLdlt {
   std::vector<int> l_begin_, l_row_;   // strictly lower G by block columns (new indices)
   std::vector<double> l_value_;        // 9 per block, column major
   std::vector<double> pivot_;          // 9 per node: C_k, lower triangular, D_k = C_k C_k^T
-  std::vector<double> reciprocal_;     // 3 per node: 1 / C_k(c, c), for the solve
   // Per new column k: the blocks of A above the diagonal (new row, value offset, stride).
   std::vector<int> a_begin_, a_row_, a_offset_;
   std::vector<int> a_diagonal_;        // value offset of A(k, k)
