@@ -13,6 +13,7 @@ SutureStage::SutureStage(World::Impl& w) : def_(w.scene.piercing.value_or(tissue
   piercing_ = tissue::makePiercingState(static_cast<int>(needle_slot_.size()));
   shaft_W_.resize(needle_slot_.size());
   views_.resize(needle_slot_.size());
+  stuck_.resize(needle_slot_.size());
   refreshNeedles(w);
   if (w.scene.suture) {
     thread_model_ = suture::makeModel(*w.scene.suture);
@@ -42,6 +43,59 @@ void SutureStage::refreshNeedles(World::Impl& w) {
     v.p_WO = w.tool_world->pose(slot.id).p_WT;
     v.v_W = w.tool_world->velocity_W(slot.id);
     v.omega_W = w.tool_world->angularVelocity_W(slot.id);
+  }
+}
+
+void SutureStage::carryReleasedNeedles(World::Impl& w) {
+  out_.needle_carried = false;
+  out_.carried_residual = 0.0;
+  for (std::size_t k = 0; k < needle_slot_.size(); ++k) {
+    const tools::ToolId id = w.tool_slots[needle_slot_[k]].id;
+    std::vector<StuckPoint>& stuck = stuck_[k];
+    std::vector<Vec3> points, holes;
+    const Pose X_WT = w.tool_world->pose(id);
+    if (!w.tool_world->grasped(id)) {
+      for (const tissue::TissuePuncture& p : piercing_.punctures) {
+        if (p.needle != static_cast<int>(k)) continue;
+        const Vec3 h = tissue::puncturePoint(p, w.state.x);
+        auto found = std::find_if(stuck.begin(), stuck.end(), [&](const StuckPoint& s) { return s.puncture == p.id; });
+        // A hole met for the first time since the release sticks where the shaft passes it now.
+        if (found == stuck.end())
+          found = stuck.insert(stuck.end(), {p.id, X_WT.inverse().apply(tissue::closestShaftPoint(shaft_W_[k], h).point_W)});
+        points.push_back(X_WT.apply(found->p_TQ));
+        holes.push_back(h);
+      }
+    }
+    views_[k].stuck = !holes.empty();
+    if (holes.empty()) {
+      stuck.clear();
+      // Out of the tissue and let go of, on a thread already through a hole: the
+      // thread (inextensible) holds its tail within reach of that hole. The last
+      // thread step said how far beyond it the tail went; it is brought back along
+      // the span, and falls freely from there.
+      if (k == 0 && thread_model_ && !w.tool_world->grasped(id) && !thread_.punctures.empty() &&
+          thread_.needle_overreach > 0.0) {
+        const Vec3 tail = shaft_W_[0].front();
+        const Vec3 hole = thread_.punctures.front().point_W;
+        Pose next = X_WT;
+        next.p_WT += thread_.needle_overreach * (hole - tail).normalized();
+        w.tool_world->carry(id, next);
+        out_.needle_carried = true;
+      }
+      continue;
+    }
+    const tissue::CarriedMotion m = tissue::carriedMotion(points, holes);
+    const double angle = m.rotation_W.norm();
+    const Eigen::Quaterniond R = angle > 0.0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, m.rotation_W / angle))
+                                             : Eigen::Quaterniond::Identity();
+    Pose next;
+    next.p_WT = m.centre_W + R * (X_WT.p_WT - m.centre_W) + m.translation_W;
+    next.R_WT = (R * X_WT.R_WT).normalized();
+    w.tool_world->carry(id, next);
+    if (k == 0) {
+      out_.needle_carried = true;
+      out_.carried_residual = m.residual;
+    }
   }
 }
 
@@ -90,6 +144,7 @@ void SutureStage::load(World::Impl& w, double dt) {
   if (thread_model_) {
     input_.dt = dt;
     input_.needle_point_W = shaft_W_[0].front();
+    input_.needle_held = w.tool_world->grasped(w.tool_slots[needle_slot_[0]].id);
     input_.puncture_points_W.clear();
     for (const suture::Puncture& p : thread_.punctures)
       input_.puncture_points_W.push_back(tissue::puncturePoint(piercing_.punctures[tissue_of_thread_[p.id]], w.state.x));

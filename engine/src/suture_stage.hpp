@@ -34,6 +34,10 @@ class SutureStage {
   // @pre the world's tools are built; the scene was validated (it has a needle).
   explicit SutureStage(World::Impl& w);
 
+  // In the tools stage, before the tools step: a needle the hand has let go of
+  // with its shaft in punctures is carried by them (tissue::carriedMotion) to
+  // where they are now, stuck at the shaft points where it met each hole.
+  void carryReleasedNeedles(World::Impl& w);
   void prepare(World::Impl& w);
   void load(World::Impl& w, double dt);
   void finish(World::Impl& w);
@@ -53,6 +57,11 @@ class SutureStage {
   std::vector<int> needle_slot_;               // per needle: index into World::Impl::tool_slots
   std::vector<std::vector<Vec3>> shaft_W_;     // per needle: centre line, tail to tip
   std::vector<tissue::ShaftView> views_;
+  struct StuckPoint {
+    int puncture = -1;
+    Vec3 p_TQ = Vec3::Zero();  // the shaft point stuck in it, tool frame
+  };
+  std::vector<std::vector<StuckPoint>> stuck_;  // per needle, while released in tissue
 
   // The thread, on needle 0's tail.
   std::optional<suture::SutureModel> thread_model_;

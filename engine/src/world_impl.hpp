@@ -275,6 +275,7 @@ struct World::Impl {
       for (const tissue::ContactForce& c : slot.loads)
         tool_world->addLoad(slot.id, {-c.force_W, c.point_W, Vec3::Zero(), c.stiffness_W, c.damping_W});
     }
+    if (suture_stage) suture_stage->carryReleasedNeedles(*this);
     tool_world->step();
     // The tools' own events (a grasp or release, a coupling that failed and rolled back).
     events.insert(events.end(), tool_world->events().begin(), tool_world->events().end());

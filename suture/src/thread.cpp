@@ -211,7 +211,7 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   // for a step and saw the force.
   const double reach = overreach();
   const double needle_band = m == 0 ? 0.0 : std::max(P[0].s * kTautFraction, kTautBandLinks * l);
-  if (m == 0) st.pull = 0.0;
+  if (m == 0 || !in.needle_held) st.pull = 0.0;
   else if (!slid && reach > 1e-12 * model.total_length) st.pull += model.tension_rate * in.dt;
   else if (reach < -needle_band) st.pull = 0.0;
   st.needle_overreach = std::max(0.0, reach);

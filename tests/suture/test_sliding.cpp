@@ -46,6 +46,38 @@ TEST(Sliding, NoSlideUnderTheThresholdThenSlidesWithinOneStep) {
   EXPECT_LE(sc.state.needle_overreach, 1e-12);
 }
 
+// Let go of (needle_held false), the needle's over-reach is reported and the
+// thread holds its node back, but nobody pulls: the pull drops to zero at once, no
+// tension, no sliding; held again, the pull builds from zero at its rate.
+TEST(Sliding, ANeedleNobodyHoldsIsNotPulled) {
+  SutureDef def;
+  def.sliding_threshold = 0.5;
+  def.tension_rate = 2.0;
+  SutureScene sc = straightStitch(def, {0.03});
+  const double s0 = sc.state.punctures[0].s;
+  std::vector<Event> ev;
+  auto pullOneStep = [&] {
+    sc.input.needle_point_W.x() -= 5e-3 * sc.input.dt;
+    step(sc.model, sc.state, sc.input, ev);
+    expectInvariants(sc.model, sc.state);
+  };
+  for (int k = 0; k < 100; ++k) pullOneStep();
+  ASSERT_NEAR(sc.state.pull, 100 * def.tension_rate * sc.input.dt, 1e-12);
+  ASSERT_GT(sc.state.tension.tension[0], 0.1);
+  sc.input.needle_held = false;
+  for (int k = 0; k < 50; ++k) {
+    pullOneStep();
+    EXPECT_EQ(sc.state.pull, 0.0) << k;
+    EXPECT_EQ(sc.state.tension.tension[0], 0.0) << k;
+    EXPECT_EQ(sc.state.punctures[0].s, s0) << k;
+    EXPECT_GT(sc.state.needle_overreach, 0.0) << k;
+  }
+  EXPECT_EQ(countEvents(ev, EventKind::kSliding), 0);
+  sc.input.needle_held = true;
+  pullOneStep();
+  EXPECT_NEAR(sc.state.pull, def.tension_rate * sc.input.dt, 1e-15);
+}
+
 TEST(Sliding, TensionNonIncreasingAwayFromThePulledEnd) {
   SutureDef def;
   def.sliding_threshold = 0.3;

@@ -311,6 +311,84 @@ TEST(Piercing, ShaftFrictionAndHold) {
   }
 }
 
+// A stuck needle (carried by its holes) drags nothing along its shaft: the holds
+// stay, the friction goes, whatever its velocity.
+TEST(Piercing, AStuckNeedleHasHoldsButNoShaftFriction) {
+  Patch patch;
+  patch.press(0.8);
+  const Vec3 b(0.3, 0.3, 0.4);
+  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+  PiercingDef def;
+  def.threshold = 0.5;
+  PiercingState st = makePiercingState(1);
+  {
+    const ShaftView needle = view(shaft);
+    const collision::Contact contact = patch.tipContact(b, shaft);
+    std::vector<Event> events;
+    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
+                   {&needle, 1}, 0, events);
+    ASSERT_EQ(st.punctures.size(), 1u);
+  }
+  ShaftView needle = view(shaft, Vec3(0, -0.1, 0));
+  needle.stuck = true;
+  Points3 f = Points3::Zero(3, patch.model.nodeCount());
+  std::vector<ContactSpring> holds;
+  std::vector<int> feature;
+  applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, f, holds, feature);
+  EXPECT_EQ(f.norm(), 0.0);
+  EXPECT_EQ(st.friction_on_needle_W[0].norm(), 0.0);
+  EXPECT_TRUE(st.friction_loads.empty());
+  EXPECT_EQ(holds.size(), 2u);
+}
+
+Vec3 rotated(const Mat3& R, const Vec3& c, const Vec3& t, const Vec3& p) { return c + R * (p - c) + t; }
+
+// The rigid motion carrying stuck shaft points onto their holes: exact for a rigid
+// motion of the holes (three points fix it), translation only for one hole, and for
+// two no turn about the line through them (the holds do not fix it).
+TEST(CarriedMotion, RecoversARigidMotionOfTheHoles) {
+  const std::vector<Vec3> points = {Vec3(1e-3, 2e-3, 0.5e-3), Vec3(-2e-3, 1e-3, 1e-3), Vec3(0.5e-3, -1.5e-3, -1e-3)};
+  Vec3 centre = Vec3::Zero();
+  for (const Vec3& p : points) centre += p / 3.0;
+  const Vec3 axis = Vec3(0.3, -0.5, 0.8).normalized();
+  for (double angle : {0.0, 1e-4, 1e-2, 0.1}) {
+    const Mat3 R = Eigen::AngleAxisd(angle, axis).toRotationMatrix();
+    const Vec3 t(20e-6, -35e-6, 5e-6);
+    std::vector<Vec3> holes;
+    for (const Vec3& p : points) holes.push_back(rotated(R, centre, t, p));
+    const CarriedMotion m = carriedMotion(points, holes, 4);
+    EXPECT_NEAR((m.centre_W - centre).norm(), 0.0, 1e-18);
+    EXPECT_NEAR((m.translation_W - t).norm(), 0.0, 1e-12) << angle;
+    EXPECT_NEAR((m.rotation_W - angle * axis).norm(), 0.0, 1e-9 + 1e-9 * angle) << angle;
+    EXPECT_LT(m.residual, 1e-12) << angle;
+  }
+}
+
+TEST(CarriedMotion, OneHoleTranslatesAndTwoDoNotTurnAboutTheirLine) {
+  const Vec3 p(1e-3, 2e-3, 3e-3), shift(-40e-6, 10e-6, 25e-6);
+  const std::vector<Vec3> one = {p}, one_hole = {p + shift};
+  const CarriedMotion a = carriedMotion(one, one_hole);
+  EXPECT_NEAR((a.translation_W - shift).norm(), 0.0, 1e-12);
+  EXPECT_LT(a.rotation_W.norm(), 1e-15);
+  EXPECT_LT(a.residual, 1e-12);
+  // Two holes, moved by a turn of 0.01 rad about an axis across their line plus a shift.
+  const std::vector<Vec3> two = {Vec3(-2e-3, 0, 0), Vec3(2e-3, 0, 0)};
+  const Mat3 R = Eigen::AngleAxisd(0.01, Vec3::UnitZ()).toRotationMatrix();
+  const std::vector<Vec3> holes = {rotated(R, Vec3::Zero(), shift, two[0]), rotated(R, Vec3::Zero(), shift, two[1])};
+  const CarriedMotion b = carriedMotion(two, holes, 4);
+  EXPECT_LT(b.residual, 1e-12);
+  EXPECT_NEAR(b.rotation_W.x(), 0.0, 1e-9);  // about their own line: nothing fixes it, none is made
+  EXPECT_NEAR(b.rotation_W.z(), 0.01, 1e-9);
+  EXPECT_NEAR((b.translation_W - shift).norm(), 0.0, 1e-12);
+  // Holes farther apart than the points (the wall stretched between them): the
+  // least-squares pose centres the points between the holes.
+  const std::vector<Vec3> apart = {Vec3(-2.01e-3, 0, 0), Vec3(2.01e-3, 0, 0)};
+  const CarriedMotion c = carriedMotion(two, apart);
+  EXPECT_NEAR(c.translation_W.norm(), 0.0, 1e-15);
+  EXPECT_NEAR(c.rotation_W.norm(), 0.0, 1e-12);
+  EXPECT_NEAR(c.residual, 1e-5, 1e-12);
+}
+
 // The tail passing the hole releases it (kExit), once; its contacts push again.
 TEST(Piercing, ReleasedWhenTheTailPasses) {
   Patch patch;

@@ -5,6 +5,7 @@
 #include "helpers.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace sutura::tools {
 namespace {
@@ -46,6 +47,52 @@ TEST(Grasp, ReleasedToolFallsFreely) {
     ASSERT_LT(testing::angleBetween(world.pose(id).R_WT, X0.R_WT), 1e-12);
     ASSERT_EQ(world.wrenches(id).device_W.force_W, Vec3::Zero());
     ASSERT_EQ(world.wrenches(id).coupling_W.force_W, Vec3::Zero());
+  }
+}
+
+// Carried (a released needle left in tissue, carried by its holes): each step puts it
+// exactly where it is carried, at the matching velocity, with neither gravity nor its
+// loads moving it and nothing through the hand; a step without carry() lets it fall
+// again from the carried velocity. A grasped tool cannot be carried.
+TEST(Grasp, ACarriedToolGoesWhereItIsCarried) {
+  ToolWorldDef def;
+  def.gravity = Vec3(0, 0, -9.81);
+  for (ToolMode mode : {ToolMode::kKinematic, ToolMode::kDynamic}) {
+    ToolWorld world(def);
+    const Pose X0 = makePose(Vec3(1e-3, 2e-3, 0.05), 0.3, Vec3(1, 1, 0));
+    const ToolId id = world.addNeedle(NeedleDef{}, {ToolMotionDef{mode, X0}});
+    EXPECT_THROW(world.carry(id, X0), InputError);
+    world.release(id);
+    Pose nan = X0;
+    nan.p_WT.x() = std::nan("");
+    EXPECT_THROW(world.carry(id, nan), InputError);
+    const Vec3 v(0.01, -0.02, 0.005);  // m/s
+    const double h = def.time_step;
+    for (int n = 1; n <= 20; ++n) {
+      const Pose X = makePose(X0.p_WT + v * (n * h), 0.3 + 0.01 * n, Vec3(1, 1, 0));
+      world.addLoad(id, {Vec3(1e-3, 0, 0), X0.p_WT});
+      world.carry(id, X);
+      world.step();
+      ASSERT_TRUE(world.carried(id));
+      ASSERT_NEAR((world.pose(id).p_WT - X.p_WT).norm(), 0.0, 1e-15) << n;
+      ASSERT_LT(testing::angleBetween(world.pose(id).R_WT, X.R_WT), 1e-12) << n;
+      if (n > 1) {
+        ASSERT_NEAR((world.velocity_W(id) - v).norm(), 0.0, 1e-9) << n;
+        ASSERT_NEAR(world.angularVelocity_W(id).norm(), 0.01 / h, 1e-6) << n;
+      }
+      ASSERT_EQ(world.wrenches(id).device_W.force_W, Vec3::Zero());
+      ASSERT_EQ(world.wrenches(id).coupling_W.force_W, Vec3::Zero());
+      ASSERT_EQ(world.wrenches(id).external_W.force_W, Vec3(1e-3, 0, 0));  // as given
+    }
+    // Not carried: a free body again, falling from where it was carried.
+    // (The tool's origin is off its centre of mass, which turns at 10 rad/s: 1 mm/s.)
+    const Vec3 v_before = world.velocity_W(id);
+    world.step();
+    EXPECT_FALSE(world.carried(id));
+    EXPECT_NEAR(world.velocity_W(id).z(), v_before.z() - 9.81 * h, 1e-3);
+    // Regrasped, carrying is refused again and the tool follows the hand.
+    world.grasp(id);
+    EXPECT_THROW(world.carry(id, X0), InputError);
   }
 }
 

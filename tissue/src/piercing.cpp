@@ -117,16 +117,18 @@ void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points
     const Vec3 p_W = puncturePoint(p, x);
     const ShaftPoint q = closestShaftPoint(n.points_W, p_W);
     const Vec3& t = q.tangent_W;
-    const Vec3 v_needle = n.v_W + n.omega_W.cross(q.point_W - n.p_WO);
-    const double u = (v_needle - punctureVelocity(p, v)).dot(t);
-    // The shaft drags the hole along its own motion; zero at rest.
-    const Vec3 on_tissue = (def.friction * u / std::sqrt(u * u + def.friction_speed * def.friction_speed)) * t;
-    for (int k = 0; k < 3; ++k) f.col(p.nodes[k]) += p.weights[k] * on_tissue;
-    state.friction_on_needle_W[p.needle] -= on_tissue;
-    // d/du of F u / sqrt(u^2 + u0^2) is F u0^2 / (u^2 + u0^2)^(3/2) >= 0, along t.
-    const double s2 = u * u + def.friction_speed * def.friction_speed;
-    const double slope = def.friction * def.friction_speed * def.friction_speed / (s2 * std::sqrt(s2));
-    state.friction_loads.push_back({p.needle, q.point_W, -on_tissue, slope * (t * t.transpose())});
+    if (!n.stuck) {
+      const Vec3 v_needle = n.v_W + n.omega_W.cross(q.point_W - n.p_WO);
+      const double u = (v_needle - punctureVelocity(p, v)).dot(t);
+      // The shaft drags the hole along its own motion; zero at rest.
+      const Vec3 on_tissue = (def.friction * u / std::sqrt(u * u + def.friction_speed * def.friction_speed)) * t;
+      for (int k = 0; k < 3; ++k) f.col(p.nodes[k]) += p.weights[k] * on_tissue;
+      state.friction_on_needle_W[p.needle] -= on_tissue;
+      // d/du of F u / sqrt(u^2 + u0^2) is F u0^2 / (u^2 + u0^2)^(3/2) >= 0, along t.
+      const double s2 = u * u + def.friction_speed * def.friction_speed;
+      const double slope = def.friction * def.friction_speed * def.friction_speed / (s2 * std::sqrt(s2));
+      state.friction_loads.push_back({p.needle, q.point_W, -on_tissue, slope * (t * t.transpose())});
+    }
     if (def.hold_stiffness <= 0.0) continue;
     Vec3 axes[2];
     transverseAxes(t, axes[0], axes[1]);
@@ -232,6 +234,49 @@ void updatePiercing(const PiercingDef& def, const MassSpringModel& model, const 
                (holdsAny(state, needle) ? "" : "; the needle holds no puncture now");
     events.push_back(std::move(e));
   }
+}
+
+CarriedMotion carriedMotion(std::span<const Vec3> points_W, std::span<const Vec3> holes_W, int iterations) {
+  CarriedMotion out;
+  const std::size_t n = std::min(points_W.size(), holes_W.size());
+  if (n == 0) return out;
+  std::vector<Vec3> p(points_W.begin(), points_W.begin() + static_cast<std::ptrdiff_t>(n));
+  for (const Vec3& q : p) out.centre_W += q;
+  out.centre_W /= static_cast<double>(n);
+  // Rotations in units of the points' spread, so both halves of the unknown are lengths.
+  double lever = 0.0;
+  for (const Vec3& q : p) lever = std::max(lever, (q - out.centre_W).norm());
+  if (!(lever > 0.0)) lever = 1.0e-3;
+  Mat3 total = Mat3::Identity();
+  for (int it = 0; it < iterations; ++it) {
+    // Rows [I, -[r_i]x / lever] against h_i - p_i.
+    Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 r = (p[i] - out.centre_W) / lever;
+      Eigen::Matrix<double, 3, 6> J;
+      J.leftCols<3>() = Mat3::Identity();
+      J.rightCols<3>() << 0.0, r.z(), -r.y(), -r.z(), 0.0, r.x(), r.y(), -r.x(), 0.0;  // -[r]x
+      A += J.transpose() * J;
+      b += J.transpose() * (holes_W[i] - p[i]);
+    }
+    A.diagonal().array() += 1e-9 * A.trace();
+    const Eigen::Matrix<double, 6, 1> z = A.ldlt().solve(b);
+    if (!z.allFinite()) break;
+    const Vec3 dt = z.head<3>(), dtheta = z.tail<3>() / lever;
+    const double angle = dtheta.norm();
+    const Mat3 R = angle > 0.0 ? Eigen::AngleAxisd(angle, dtheta / angle).toRotationMatrix() : Mat3::Identity();
+    for (Vec3& q : p) q = out.centre_W + R * (q - out.centre_W) + dt;
+    // Composed about the same centre: c + R2 (c + R1 (y - c) + t1 - c) + t2.
+    out.translation_W = R * out.translation_W + dt;
+    total = R * total;
+  }
+  const Eigen::AngleAxisd rotation(total);
+  out.rotation_W = rotation.angle() * rotation.axis();
+  double sum = 0.0;
+  for (std::size_t i = 0; i < n; ++i) sum += (p[i] - holes_W[i]).squaredNorm();
+  out.residual = std::sqrt(sum / static_cast<double>(n));
+  return out;
 }
 
 }  // namespace sutura::tissue

@@ -133,9 +133,11 @@ struct Tool {
   Vec3 w_W = Vec3::Zero();
   std::vector<ExternalLoad> pending;
   ToolWrenches wrenches;
+  std::optional<Pose> carry_to;  // released and carried: where the next step places it (carry())
+  bool carried = false;          // the last step placed it there
 
   // Integrated as a rigid body (Bullet dynamic) rather than placed on its target.
-  bool freeBody() const { return mode == ToolMode::kDynamic || !grasped; }
+  bool freeBody() const { return (mode == ToolMode::kDynamic || !grasped) && !carry_to; }
 };
 
 struct Slot {
@@ -437,6 +439,7 @@ void ToolWorld::grasp(ToolId id) {
   Tool& t = impl_->get(id);
   if (t.grasped) return;
   t.grasped = true;
+  t.carry_to.reset();
   t.X_HT = t.X_WH.inverse() * t.X_WT;
   // The next step's target velocity is the hand's motion carried through the grip.
   t.target = t.X_WT;
@@ -450,6 +453,14 @@ void ToolWorld::grasp(ToolId id) {
 }
 
 bool ToolWorld::grasped(ToolId id) const { return impl_->get(id).grasped; }
+
+void ToolWorld::carry(ToolId id, const Pose& X_WT) {
+  Tool& t = impl_->get(id);
+  if (t.grasped) throw InputError("ToolWorld::carry", "the tool is grasped: the hand places it, not carry()");
+  t.carry_to = checkedPose(X_WT, "ToolWorld::carry X_WT");
+}
+
+bool ToolWorld::carried(ToolId id) const { return impl_->get(id).carried; }
 Pose ToolWorld::gripOffset(ToolId id) const { return impl_->get(id).X_HT; }
 
 void ToolWorld::addLoad(ToolId id, const ExternalLoad& load) {
@@ -481,8 +492,9 @@ void ToolWorld::step() {
       case Tool::Source::kTrajectory: hands[i] = checkedPose(t->trajectory->sample(t_end), where); break;
       case Tool::Source::kDevice: hands[i] = checkedPose(t->device(t_end), where + " (device input)"); break;
     }
-    // A released tool has no target; its own pose stands in (no coupling acts).
-    targets[i] = t->grasped ? hands[i] * t->X_HT : t->X_WT;
+    // A released tool has no target; its own pose stands in (no coupling acts),
+    // unless it is carried to a pose.
+    targets[i] = t->grasped ? hands[i] * t->X_HT : t->carry_to ? *t->carry_to : t->X_WT;
   }
   w.events.clear();
   w.events.insert(w.events.end(), w.grip_events.begin(), w.grip_events.end());
@@ -536,6 +548,7 @@ void ToolWorld::step() {
         body.setWorldTransform(toBt(X_target * t->geom.X_TB));
         continue;
       }
+      if (t->carry_to) continue;  // placed after Bullet's step, below
       if (start[i].failed) continue;
       const Pose X_WB = fromBt(body.getCenterOfMassTransform());
       detail::ImplicitStepInput in = couplingInput(*t, X_WB, body.getLinearVelocity(), body.getAngularVelocity(),
@@ -562,6 +575,16 @@ void ToolWorld::step() {
     }
     // maxSubSteps = 0: exactly one Bullet step of dt, no interpolation.
     w.world.stepSimulation(dt, 0);
+    // A carried tool's body is dynamic (released), so Bullet moved it under
+    // gravity; it is put where it is carried, with the carrying velocity.
+    for (std::size_t i = 0; i < w.slots.size(); ++i) {
+      Tool* t = w.slots[i].tool.get();
+      if (!t || !t->carry_to) continue;
+      const Pose X_WT = interpolate(t->target, targets[i], s_end);
+      const Pose X_WB = X_WT * t->geom.X_TB;
+      restore(*t->body, toBt(X_WB), toBt(start[i].v_target + start[i].w_target.cross(X_WB.p_WT - X_WT.p_WT)),
+              toBt(start[i].w_target));
+    }
     for (std::size_t i = 0; i < w.slots.size(); ++i) {
       Tool* t = w.slots[i].tool.get();
       if (!t || !t->freeBody() || start[i].failed) continue;
@@ -629,6 +652,8 @@ void ToolWorld::step() {
     t->target = targets[i];
     t->X_WH = hands[i];
     t->pending.clear();
+    t->carried = t->carry_to.has_value();
+    t->carry_to.reset();
   }
   w.world.updateAabbs();
   w.time = t_end;

@@ -86,6 +86,12 @@ struct SutureReadout {
   double tip_tension = 0.0;       // N, T of the pressing tip (0 when not pressing)
   int tissue_punctures = 0;       // pierced so far
   int needle_punctures = 0;       // held by the needle's shaft now
+  // The needle let go of by the hand and carried this step: by its punctures when
+  // its shaft is in the tissue (tissue::carriedMotion; carried_residual is the holes'
+  // RMS distance from their stuck shaft points after the move, m), or, out of the
+  // tissue, brought back within reach by the taut thread (docs/tools.md).
+  bool needle_carried = false;
+  double carried_residual = 0.0;
   std::vector<double> thread_arcs;  // m, per thread puncture: arc length from the needle end, ascending
   std::vector<double> tensions;     // N, per span of the thread
   double knot_seat_arc = 0.0;       // m, no hole's arc may exceed it

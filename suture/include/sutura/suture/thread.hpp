@@ -111,6 +111,11 @@ struct SutureInput {
   // Optional known forces on the thread at each hole (N), e.g. from the engine; empty = 0.
   std::vector<Vec3> puncture_forces_W;
   Vec3 needle_force_W = Vec3::Zero();  // N, optional known force on the thread at the needle
+  // False when nobody holds the needle (the hand let go of it): there is no user's
+  // pull, so the needle span carries no tension and the thread slides nowhere; a
+  // needle point beyond the thread's reach is still held back (needle_overreach
+  // says how far: the caller brings the needle back, as the taut thread would).
+  bool needle_held = true;
   // Optional thread-tissue contact: called after placement with the placed nodes (and
   // again after each response pass). Empty: the thread crosses tissue freely, and the
   // step is bit for bit what it was without contact.

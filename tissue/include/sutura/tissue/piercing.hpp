@@ -73,6 +73,10 @@ struct ShaftView {
   Vec3 p_WO = Vec3::Zero();
   Vec3 v_W = Vec3::Zero();      // m/s
   Vec3 omega_W = Vec3::Zero();  // rad/s
+  // Carried by its punctures, stuck in them (carriedMotion): its holes hold it
+  // across the shaft as ever, but no friction acts along it (a massless needle
+  // with no load along its shaft transmits none).
+  bool stuck = false;
 };
 
 struct PiercingState {
@@ -133,5 +137,28 @@ void updatePiercing(const PiercingDef& def, const MassSpringModel& model, const 
                     PiercingState& state, const Points3& x, const Points3& v,
                     std::span<const collision::Contact> contacts, std::span<const ShaftView> needles, double time,
                     std::vector<Event>& events);
+
+// A needle nobody holds, left in the tissue (released by the hand with its shaft
+// in punctures). It is light against its holds (17 mg on 2000 N/m springs: a
+// period of 0.6 ms, under the 1 ms frame), and stepped as a free body against
+// the tissue's forces of the step before it is thrown about (docs/tools.md). So
+// it is taken as massless, stuck in its holes (no load along the shaft but its
+// 0.17 mN weight, far under the holes' friction) and in equilibrium on them:
+// for equal linear holds that is the rigid pose carrying its stuck points onto
+// the holes in least squares. This returns that pose's change: the rigid motion
+// (translation, and rotation about `centre_W`, the points' centroid) minimising
+// sum |p_i' - h_i|^2 over the pairs (shaft point p_i, hole h_i), by
+// Gauss-Newton (`iterations` passes; the motion per frame is small). What the
+// holes do not fix (turning about a single hole or the line through two) is
+// left out by a 1e-9 relative Tikhonov term, so a needle in one hole keeps its
+// orientation.
+struct CarriedMotion {
+  Vec3 translation_W = Vec3::Zero();    // m
+  Vec3 rotation_W = Vec3::Zero();       // rad, rotation vector about centre_W
+  Vec3 centre_W = Vec3::Zero();
+  double residual = 0.0;                // m, RMS distance of the moved points from their holes
+};
+// @pre points_W and holes_W the same size, at least one pair.
+CarriedMotion carriedMotion(std::span<const Vec3> points_W, std::span<const Vec3> holes_W, int iterations = 2);
 
 }  // namespace sutura::tissue

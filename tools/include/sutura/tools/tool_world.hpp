@@ -184,6 +184,15 @@ class ToolWorld {
   void grasp(ToolId id);
   bool grasped(ToolId id) const;
   Pose gripOffset(ToolId id) const;  // X_HT
+  // A released tool held by something outside the tool world (a needle left in
+  // tissue, held by its punctures: docs/tools.md, "A needle left in tissue"): the
+  // next step moves it to X_WT at constant velocity, placed as a grasped kinematic
+  // tool is, instead of integrating it under gravity and its loads (which then
+  // enter its wrenches as given). For the next step only: the caller says where
+  // each step; a step without a call integrates it freely again.
+  // @throws InputError if the tool is grasped, or for a non-finite or non-unit pose.
+  void carry(ToolId id, const Pose& X_WT);
+  bool carried(ToolId id) const;  // whether the last step carried it
 
   // Advances all tools by time_step. Targets from every source are fetched and
   // checked first; a non-finite target throws InputError and changes nothing.
