@@ -6,8 +6,12 @@
 // (regions grown from 4 mm while their boundary moves) and with fixed 5 mm
 // regions (initial_radius 5 mm, growth_step 0): of the fixed sizes that met
 // the LF time target in bench_region_sweep, the one with the smallest
-// localization error. Writes docs/results/table1.md (pass an output path to
-// override).
+// localization error; and with fixed 2 mm regions, the smallest size of the
+// sweep's grid whose static GF rows meet the Hybrid issue's two accuracy goals
+// (mid-span within 10% of the full model, outside motion >= 90%) at 20, 50 and
+// 100 mN (docs/hybrid.md, "Region size under a global load"). Each fixed size
+// also with its region changes spread over frames. Writes
+// docs/results/table1.md (pass an output path to override).
 //
 //   bench_table1 [frames=100] [out=docs/results/table1.md]
 //
@@ -201,7 +205,9 @@ int main(int argc, char** argv) {
                                          {ModelKind::kLocalized, "LR", {}},
                                          {ModelKind::kHybrid, "hybrid", {}},
                                          {ModelKind::kHybrid, "hybrid, 5 mm regions", fixedRegions(5e-3)},
-                                         {ModelKind::kHybrid, "hybrid, 5 mm regions, changes spread", spreadRegions(5e-3, 800.0)}};
+                                         {ModelKind::kHybrid, "hybrid, 5 mm regions, changes spread", spreadRegions(5e-3, 800.0)},
+                                         {ModelKind::kHybrid, "hybrid, 2 mm regions", fixedRegions(2e-3)},
+                                         {ModelKind::kHybrid, "hybrid, 2 mm regions, changes spread", spreadRegions(2e-3, 40.0)}};
 
   // Per load case (LF then GF, each force): the full surface model's static
   // positions, and per localized model its fully simulated static solution and
@@ -344,6 +350,9 @@ int main(int argc, char** argv) {
          "change_budget_us 800: a region change is built and factored in slices of about 800 µs of estimated work a "
          "frame while the old system steps (before the first region, the centerline alone, carrying the loads), "
          "then swapped in (docs/hybrid.md, \"Region changes spread over frames\").\n"
+      << "- hybrid, 2 mm regions: the same with initial_radius 2 mm: the smallest fixed size of the region sweep's grid "
+         "(2, 3, 4, 5, 6, 8, 16 mm) whose static GF rows meet both accuracy goals below at 20, 50 and 100 mN (docs/hybrid.md, "
+         "\"Region size under a global load\"); its changes spread with change_budget_us 40.\n"
       << "- mid-span vs full model (LR and hybrid): static; the mean displacement of the mid-span ring's vertices (ring "
       << kMidRing << ") along the load against the full surface model's. The Hybrid issue's target is under GF, within 10%.\n"
       << "- outside-region motion (LR and hybrid): static; the summed displacement of the free vertices outside every "

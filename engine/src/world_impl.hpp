@@ -205,6 +205,7 @@ struct World::Impl {
     }
     localized.emplace(mesh, model, hybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR, centerline,
                       scene.tissue.localization, scene.tissue.integrator);
+    localized->prepare(scene.time_step);
   }
 
   // Tools and contact: built only when the scene declares tools.

@@ -418,6 +418,38 @@ TEST(LocalizedBody, RegionChangeSpreadOverFramesCarriesTheStateExactly) {
   EXPECT_GT((spread.positions() - x).cwiseAbs().maxCoeff(), 0.0);
 }
 
+// prepare(dt) makes the system of no region (the centerline) ready, so a spread
+// change's first frame factors nothing; with fast implicit the trajectory is the
+// unprepared body's bit for bit.
+TEST(LocalizedBody, PreparedBodyFactorsNothingInItsFirstFrame) {
+  const Vessel& v = vessel();
+  LocalizationDef fixed;
+  fixed.initial_radius = 2e-3;
+  fixed.growth_step = 0.0;
+  fixed.change_budget_us = 40.0;
+  IntegratorDef fast;
+  fast.kind = IntegratorKind::kFastImplicit;
+  LocalizedBody prepared(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
+  LocalizedBody plain(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
+  EXPECT_THROW(prepared.prepare(0.0), InputError);
+  EXPECT_THROW(prepared.prepare(std::nan("")), InputError);
+  prepared.prepare(1e-3);
+  prepared.externalForces().col(570) = plain.externalForces().col(570) = Vec3(-0.02, 0, 0);
+  for (int f = 0; f < 12; ++f) {
+    const StepReport a = prepared.step(1e-3), b = plain.step(1e-3);
+    ASSERT_TRUE(a.stable && b.stable);
+    if (f == 0) {
+      EXPECT_TRUE(prepared.regionChangePending());  // the centerline alone carries the load
+      EXPECT_EQ(a.analyses, 0);
+      EXPECT_EQ(a.factorisations, 0);
+      EXPECT_EQ(b.analyses, 1);
+    }
+    EXPECT_EQ((prepared.positions() - plain.positions()).cwiseAbs().maxCoeff(), 0.0) << "frame " << f;
+  }
+  EXPECT_FALSE(prepared.regionChangePending());
+  EXPECT_GT(prepared.regionReport().vertices, 0);
+}
+
 // A change within the budget is made in the frame that asks for it, as with an
 // unbounded budget (0): the same trajectory, bit for bit.
 TEST(LocalizedBody, RegionChangeWithinTheBudgetIsMadeInItsFrame) {

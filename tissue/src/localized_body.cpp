@@ -947,6 +947,15 @@ void LocalizedBody::setRegion(const std::vector<int>& vertices) {
   impl_->rebuild(vertices);
 }
 
+void LocalizedBody::prepare(double dt) {
+  Impl& b = *impl_;
+  if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt", "time step must be positive and finite");
+  if (!b.active.integrator || b.active.sub.nodeCount() == 0) return;
+  b.gather(b.active);
+  while (!b.active.integrator->prepare(b.active.sub, b.active.sub_state, dt, {}, std::numeric_limits<std::int64_t>::max())) {
+  }
+}
+
 StepReport LocalizedBody::step(double dt) { return step(dt, {}); }
 
 StepReport LocalizedBody::step(double dt, std::span<const ContactSpring> springs) {

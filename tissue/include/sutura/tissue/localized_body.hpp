@@ -96,6 +96,14 @@ class LocalizedBody {
   // the first step.
   void prestretch(const AxialStretch& stretch);
 
+  // Makes the system now stepping (before any load: the hybrid's centerline, or
+  // the held vertices) ready for steps of `dt`: its ordering, analysis and
+  // factorisation, which its first step would otherwise make. The World calls it
+  // once with the scene's time step, so that the first frame under a load pays
+  // only for the load's region. A no-op for symplectic Euler or an empty system.
+  // @throws InputError for a non-positive or non-finite dt.
+  void prepare(double dt);
+
   // One step: regions follow the loads, then the coupled solve, then rebuild.
   StepReport step(double dt);
   // The same with implicit contact: springs on surface vertices (full-mesh ids).
