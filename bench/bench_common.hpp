@@ -13,6 +13,7 @@
 #include <sutura/engine/scene.hpp>
 #include <sutura/tissue/localized_body.hpp>
 #include <sutura/tissue/mass_spring.hpp>
+#include <sutura/tissue/vessel.hpp>
 
 #include <algorithm>
 #include <array>
@@ -200,6 +201,19 @@ inline double outsideMotion(const LocalizedStatic& own, const LocalizedStatic& a
     reference += (all.x.col(v) - surface.rest_positions.col(v)).norm();
   }
   return outside > 0 && reference > 0 ? moved / reference : -1.0;
+}
+
+// The mean displacement of the default vessel's mid-span ring (ring 28) along
+// the loads' summed direction (the Hybrid issue's GF "mid-span deflection").
+inline constexpr int kMidRing = 28;
+inline double midSpanDeflection(const Points3& x, const Points3& rest, const NodeLoads& loads) {
+  Vec3 direction = Vec3::Zero();
+  for (const Vec3& f : loads.forces) direction += f;
+  direction.normalize();
+  const int around = tissue::VesselDef{}.around;
+  double sum = 0.0;
+  for (int k = 0; k < around; ++k) sum += (x.col(kMidRing * around + k) - rest.col(kMidRing * around + k)).dot(direction);
+  return sum / around;
 }
 
 }  // namespace sutura::bench

@@ -279,6 +279,46 @@ int main(int argc, char** argv) {
       }
     }
   }
+  // GF (Table 1's: 10 vertices drawn with seed 1 along -y): the fixed sizes
+  // against the Hybrid issue's two accuracy goals, static. No timing here:
+  // Table 1 times the size this picks.
+  constexpr double kGroupForces[] = {0.020, 0.050, 0.100, 0.500};
+  constexpr double kGroupRadii[] = {2e-3, 3e-3, 4e-3, 5e-3, 6e-3, 8e-3, 16e-3};
+  std::ostringstream group;
+  group << "| F (mN) | fixed region | region vertices | mid-span vs full model | outside-region motion | both goals |\n"
+        << "|---|---|---|---|---|---|\n";
+  std::vector<int> failing(std::size(kGroupRadii), 0);  // per radius: loads of 20-100 mN missing a goal
+  for (double F : kGroupForces) {
+    const bench::NodeLoads loads = bench::groupLoad(pinned, 10, 1, F, Vec3(0, -1, 0));
+    tissue::MassSpringState full = tissue::makeState(surface);
+    for (std::size_t k = 0; k < loads.vertices.size(); ++k) full.f_ext.col(loads.vertices[k]) = loads.forces[k];
+    tissue::solveStatic(surface, full, 1e-11);
+    const double full_mid = bench::midSpanDeflection(full.x, surface.rest_positions, loads);
+    tissue::LocalizationDef every;
+    every.simulate_all = true;
+    const bench::LocalizedStatic all = bench::localizedStatic(tissue::LocalizedKind::kHybrid, mesh, surface, cal.fitted, loads, every);
+    for (std::size_t r = 0; r < std::size(kGroupRadii); ++r) {
+      tissue::LocalizationDef d;
+      d.initial_radius = kGroupRadii[r];
+      d.max_radius = std::max(d.max_radius, kGroupRadii[r]);
+      d.growth_step = 0.0;
+      const bench::LocalizedStatic own = bench::localizedStatic(tissue::LocalizedKind::kHybrid, mesh, surface, cal.fitted, loads, d);
+      const double mid = bench::midSpanDeflection(own.x, surface.rest_positions, loads) / full_mid - 1.0;
+      const double outside = bench::outsideMotion(own, all, surface);
+      const bool met = std::abs(mid) <= 0.10 && outside >= 0.90;
+      if (!met && F <= 0.100 + 1e-12) ++failing[r];
+      group << "| " << fixed(F * 1e3, 0) << " | " << fixed(kGroupRadii[r] * 1e3, 0) << " mm | " << own.region.size() << " | "
+            << fixed(100 * mid, 1) << "% | " << (outside < 0 ? std::string("- (none outside)") : fixed(100 * outside, 1) + "%")
+            << " | " << (met ? "yes" : "no") << " |\n";
+    }
+  }
+  std::string group_pick = "none of them";
+  for (std::size_t r = 0; r < std::size(kGroupRadii); ++r) {
+    if (failing[r] == 0) {
+      group_pick = fixed(kGroupRadii[r] * 1e3, 0) + " mm";
+      break;
+    }
+  }
   std::fprintf(stderr, "static solves done in %.1f s\n", std::chrono::duration<double>(Clock::now() - t_start).count());
 
   std::vector<double> units;
@@ -430,6 +470,17 @@ int main(int argc, char** argv) {
       << " nodes, stretch " << cal.fitted.stretch_stiffness << " N/m, bending " << cal.fitted.bending_stiffness
       << " N/m, radial " << cal.fitted.radial_stiffness << " N/m.\n\n"
       << table.str()
+      << "\n## Under a global load: accuracy by region size\n\n"
+      << "Table 1's GF (10 vertices drawn with seed 1, along -y, the force split equally), static (converged), with "
+         "fixed regions of each size: the mid-span ring's mean displacement along the load against the full surface "
+         "model's, and the summed displacement of the free vertices outside every region against the same vertices "
+         "in the fully simulated hybrid. The Hybrid issue's goals: within 10% and at least 90%. Smallest size meeting "
+         "both at 20, 50 and 100 mN: **"
+      << group_pick
+      << "** (Table 1 times it beside the 5 mm regions picked above for their LF accuracy). Smaller regions are the "
+         "more accurate here: the global response is the calibrated centerline's, and a larger patch carries less "
+         "of the wall's stretch and bending than its area share (docs/hybrid.md).\n\n"
+      << group.str()
       << "\n## Sliding load\n\n"
       << "The Hybrid issue's sliding load: 20 mN along -x on the line of vertex 0 of the even rings, moving 20 mm "
          "along the axis at 10 mm/s (2000 frames), shared linearly between the two nearest even rings; the hybrid "

@@ -47,7 +47,7 @@ namespace {
 
 using bench::kLoadVertex;  // mid-span, ring 28
 constexpr double kForces[] = {0.020, 0.050, 0.100, 0.500};
-constexpr int kMidRing = 28;  // the mid-span ring of the default vessel
+using bench::kMidRing;  // the mid-span ring of the default vessel
 
 // A row group of the table: a model and, for LR and hybrid, its region policy.
 struct Variant {
@@ -109,15 +109,6 @@ Points3 surfaceStaticPositions(const tissue::MassSpringModel& surface, const ben
 // Mid-span deflection: the mean displacement of the mid ring's vertices along
 // the loads' summed direction (-y under GF, as the Hybrid issue's unit test
 // measures it; the inward normal of the loaded vertex under LF), m.
-double midSpanDeflection(const Points3& x, const Points3& rest, const bench::NodeLoads& loads) {
-  Vec3 direction = Vec3::Zero();
-  for (const Vec3& f : loads.forces) direction += f;
-  direction.normalize();
-  const int around = tissue::VesselDef{}.around;
-  double sum = 0.0;
-  for (int k = 0; k < around; ++k) sum += (x.col(kMidRing * around + k) - rest.col(kMidRing * around + k)).dot(direction);
-  return sum / around;
-}
 
 struct Run {
   bool halted = false;
@@ -253,8 +244,8 @@ int main(int argc, char** argv) {
               bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, variant.localization);
           own_static = own.deflection;
           all_static = reference->all.deflection;
-          mid_span = percent(midSpanDeflection(own.x, surface.rest_positions, loads) /
-                                 midSpanDeflection(surface_x[c], surface.rest_positions, loads) -
+          mid_span = percent(bench::midSpanDeflection(own.x, surface.rest_positions, loads) /
+                                 bench::midSpanDeflection(surface_x[c], surface.rest_positions, loads) -
                              1.0);
           const double moved = bench::outsideMotion(own, reference->all, surface);
           char b[64];
