@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -143,6 +144,145 @@ TEST(MassSpring, DihedralGradientMatchesFiniteDifferences) {
       }
     }
   }
+}
+
+// Springs and hinges over `nodes` random nodes in a 1 mm box, with random
+// loads, velocities, drag and gravity. Every hinge has four distinct nodes;
+// nodes are shared between elements, so the scatter accumulates.
+struct RandomBody {
+  MassSpringModel model;
+  Points3 x, v, f_ext;
+};
+
+RandomBody randomBody(int springs, int hinges, int nodes, double damping, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, nodes - 1);
+  RandomBody b;
+  MassSpringModel& m = b.model;
+  m.mass.assign(nodes, 1e-6);
+  m.drag.assign(nodes, 1e-4);
+  m.pinned.assign(nodes, 0);
+  m.gravity = Vec3(0, -9.81, 0);
+  m.rest_positions = Points3::Zero(3, nodes);
+  b.x = Points3(3, nodes), b.v = Points3(3, nodes), b.f_ext = Points3(3, nodes);
+  for (int i = 0; i < nodes; ++i) {
+    for (int c = 0; c < 3; ++c) b.x(c, i) = 1e-3 * u(rng), b.v(c, i) = 1e-2 * u(rng), b.f_ext(c, i) = 1e-5 * u(rng);
+  }
+  for (int e = 0; e < springs; ++e) {
+    const int a = pick(rng);
+    int c = pick(rng);
+    while (c == a) c = pick(rng);
+    m.springs.add(a, c, 100.0 * (1.5 + u(rng)), 1e-3 * (1.0 + 0.5 * u(rng)), damping * (1.5 + u(rng)));
+  }
+  for (int e = 0; e < hinges; ++e) {
+    std::array<int, 4> nd;
+    for (int k = 0; k < 4; ++k) {
+      bool repeated = true;
+      while (repeated) {
+        nd[k] = pick(rng);
+        repeated = std::find(nd.begin(), nd.begin() + k, nd[k]) != nd.begin() + k;
+      }
+    }
+    m.bending.nodes.push_back(nd);
+    m.bending.stiffness.push_back(1e-4 * (1.5 + u(rng)));
+    m.bending.rest_angle.push_back(u(rng));
+    m.bending.damping.push_back(damping * 1e-6 * (1.5 + u(rng)));
+  }
+  return b;
+}
+
+// The force pass element by element, as scalar code: each spring's force
+// magnitude along u = d / |d|, each hinge's from dihedralAngleGradient, added
+// into f in element order.
+Points3 referenceForces(const MassSpringModel& m, const Points3& x, const Points3& v, const Points3& f_ext) {
+  Points3 f(3, m.nodeCount());
+  for (int i = 0; i < m.nodeCount(); ++i) f.col(i) = f_ext.col(i) + m.mass[i] * m.gravity - m.drag[i] * v.col(i);
+  const SpringSet& s = m.springs;
+  for (int e = 0; e < s.size(); ++e) {
+    const Vec3 d = x.col(s.i[e]) - x.col(s.j[e]);
+    const double len2 = d.squaredNorm();
+    if (len2 <= 0.0) continue;
+    const double len = std::sqrt(len2);
+    const Vec3 u = d * (1.0 / len);
+    const double magnitude = s.stiffness[e] * (len - s.rest_length[e]) + s.damping[e] * u.dot(v.col(s.i[e]) - v.col(s.j[e]));
+    const Vec3 fu = magnitude * u;
+    f.col(s.i[e]) -= fu;
+    f.col(s.j[e]) += fu;
+  }
+  const BendingSet& bs = m.bending;
+  for (int e = 0; e < bs.size(); ++e) {
+    const std::array<int, 4>& nd = bs.nodes[e];
+    std::array<Vec3, 4> g;
+    const double theta = dihedralAngleGradient(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3]), g);
+    const double rate = g[0].dot(v.col(nd[0])) + g[1].dot(v.col(nd[1])) + g[2].dot(v.col(nd[2])) + g[3].dot(v.col(nd[3]));
+    const double magnitude = bs.stiffness[e] * (theta - bs.rest_angle[e]) + bs.damping[e] * rate;
+    for (int k = 0; k < 4; ++k) f.col(nd[k]) -= magnitude * g[k];
+  }
+  return f;
+}
+
+// computeForces handles springs in pairs and hinges in batches of 32, in
+// pairs: counts below, at and past each boundary, odd and even, must give the
+// scalar code's forces (the padded lane of an odd count applied nowhere, none
+// lost). The lanes repeat the scalar operations in order, so on x86-64 (no
+// fused multiply-add without -march) they are equal to the bit.
+TEST(MassSpring, ForcePassMatchesTheScalarCodeAtEveryBatchBoundary) {
+  for (int count : {1, 2, 3, 31, 32, 33, 63, 64, 65, 97}) {
+    for (int springs : {count, count + 1}) {
+      const RandomBody b = randomBody(springs, count, 24, 0.05, 100 + count);
+      Points3 f;
+      computeForces(b.model, b.x, b.v, b.f_ext, f);
+      const Points3 expected = referenceForces(b.model, b.x, b.v, b.f_ext);
+      ASSERT_EQ(f.cols(), expected.cols());
+      EXPECT_LT((f - expected).cwiseAbs().maxCoeff(), 1e-13 * expected.norm()) << springs << " springs, " << count << " hinges";
+#if defined(__x86_64__) || defined(_M_X64)
+      EXPECT_EQ((f.array() != expected.array()).count(), 0) << springs << " springs, " << count << " hinges";
+#endif
+    }
+  }
+}
+
+// Without damping or loads, the force pass is minus the gradient of
+// elasticEnergy, for a hinge count that leaves a partial, odd last batch.
+TEST(MassSpring, ForcesAreMinusTheEnergyGradientWithAPartialHingeBatch) {
+  RandomBody b = randomBody(35, 37, 16, 0.0, 7);
+  b.model.drag.assign(16, 0.0);
+  b.model.gravity = Vec3::Zero();
+  const Points3 zero = Points3::Zero(3, 16);
+  Points3 f;
+  computeForces(b.model, b.x, zero, zero, f);
+  const double eps = 1e-10;
+  for (int i = 0; i < 16; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      Points3 plus = b.x, minus = b.x;
+      plus(c, i) += eps;
+      minus(c, i) -= eps;
+      const double fd = -(elasticEnergy(b.model, plus) - elasticEnergy(b.model, minus)) / (2 * eps);
+      EXPECT_NEAR(f(c, i), fd, 1e-6 * f.norm()) << "node " << i << " axis " << c;
+    }
+  }
+}
+
+// A spring between coincident nodes has no direction and exerts nothing, also
+// when it shares its pair of lanes with a stretched spring or is the odd last one.
+TEST(MassSpring, CoincidentSpringNodesGiveNoForce) {
+  MassSpringModel m;
+  m.mass.assign(6, 1e-6);
+  m.drag.assign(6, 0.0);
+  m.pinned.assign(6, 0);
+  m.rest_positions = Points3::Zero(3, 6);
+  m.rest_positions.col(3) = Vec3(2e-3, 0, 0);
+  m.springs.add(0, 1, 100.0, 1e-3, 0.1);  // coincident, in a pair with the next
+  m.springs.add(2, 3, 100.0, 1e-3, 0.1);  // stretched by 1 mm
+  m.springs.add(4, 5, 100.0, 1e-3, 0.1);  // coincident, the odd last spring
+  Points3 v = Points3::Zero(3, 6), f;
+  v(1, 1) = v(1, 5) = 1.0;
+  computeForces(m, m.rest_positions, v, Points3::Zero(3, 6), f);
+  ASSERT_TRUE(f.allFinite());
+  for (int i : {0, 1, 4, 5}) EXPECT_EQ(f.col(i).norm(), 0.0) << "node " << i;
+  EXPECT_NEAR(f(0, 2), 100.0 * 1e-3, 1e-15);
+  EXPECT_NEAR(f(0, 3), -100.0 * 1e-3, 1e-15);
 }
 
 TEST(MassSpring, HangingChainMatchesStaticClosedForm) {

@@ -6,6 +6,10 @@
 #include <cmath>
 #include <string>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace sutura::tissue {
 
 double MassSpringModel::totalMass() const {
@@ -155,6 +159,171 @@ inline double hingeGradient(const Vec3& x0, const Vec3& x1, const Vec3& o0, cons
   return fastAtan2(sine, cosine);
 }
 
+// The force pass runs springs and hinges two at a time on Lanes: an SSE2
+// register of two doubles where there is one (every x86-64), else a pair of
+// scalars. GCC does not vectorise these loops itself: std::sqrt may set errno,
+// and fastAtan2's selects stay branches. Each lane does the scalar code's
+// operations in their order (hingeTerms, fastAtan2, a spring's force) and the
+// forces are added into f in element order, so f is the same to the bit.
+#if defined(__SSE2__)
+struct Lanes {
+  __m128d v;
+};
+struct Mask {
+  __m128d m;
+};
+inline Lanes load(const double* p) { return {_mm_load_pd(p)}; }  // p 16-byte aligned
+inline void store(double* p, Lanes a) { _mm_store_pd(p, a.v); }
+inline Lanes loadTwo(const double* p0, const double* p1) { return {_mm_loadh_pd(_mm_load_sd(p0), p1)}; }
+inline Lanes splat(double a) { return {_mm_set1_pd(a)}; }
+inline Lanes operator+(Lanes a, Lanes b) { return {_mm_add_pd(a.v, b.v)}; }
+inline Lanes operator-(Lanes a, Lanes b) { return {_mm_sub_pd(a.v, b.v)}; }
+inline Lanes operator*(Lanes a, Lanes b) { return {_mm_mul_pd(a.v, b.v)}; }
+inline Lanes operator/(Lanes a, Lanes b) { return {_mm_div_pd(a.v, b.v)}; }
+inline Lanes operator-(Lanes a) { return {_mm_xor_pd(a.v, _mm_set1_pd(-0.0))}; }
+inline Lanes sqrt(Lanes a) { return {_mm_sqrt_pd(a.v)}; }
+inline Lanes abs(Lanes a) { return {_mm_andnot_pd(_mm_set1_pd(-0.0), a.v)}; }
+inline Lanes copysign(Lanes a, Lanes b) {  // |a| with the sign of b
+  const __m128d sign = _mm_set1_pd(-0.0);
+  return {_mm_or_pd(_mm_andnot_pd(sign, a.v), _mm_and_pd(sign, b.v))};
+}
+inline Mask operator<(Lanes a, Lanes b) { return {_mm_cmplt_pd(a.v, b.v)}; }
+inline Mask operator>(Lanes a, Lanes b) { return {_mm_cmpgt_pd(a.v, b.v)}; }
+inline Mask operator|(Mask a, Mask b) { return {_mm_or_pd(a.m, b.m)}; }
+inline Mask notGreater(Lanes a, Lanes b) { return {_mm_cmpngt_pd(a.v, b.v)}; }  // true on NaN
+inline Mask notLess(Lanes a, Lanes b) { return {_mm_cmpnlt_pd(a.v, b.v)}; }        // true on NaN
+inline bool any(Mask a) { return _mm_movemask_pd(a.m) != 0; }
+inline Lanes select(Mask c, Lanes a, Lanes b) { return {_mm_or_pd(_mm_and_pd(c.m, a.v), _mm_andnot_pd(c.m, b.v))}; }
+inline Lanes keepIf(Mask c, Lanes a) { return {_mm_and_pd(c.m, a.v)}; }         // a where c, else +0
+inline Lanes keepUnless(Mask c, Lanes a) { return {_mm_andnot_pd(c.m, a.v)}; }  // a where not c, else +0
+#else
+struct Lanes {
+  double v[2];
+};
+struct Mask {
+  bool m[2];
+};
+template <class Op>
+inline Lanes each(Op op) {
+  return {{op(0), op(1)}};
+}
+inline Lanes load(const double* p) { return {{p[0], p[1]}}; }
+inline void store(double* p, Lanes a) { p[0] = a.v[0], p[1] = a.v[1]; }
+inline Lanes loadTwo(const double* p0, const double* p1) { return {{*p0, *p1}}; }
+inline Lanes splat(double a) { return {{a, a}}; }
+inline Lanes operator+(Lanes a, Lanes b) { return each([&](int i) { return a.v[i] + b.v[i]; }); }
+inline Lanes operator-(Lanes a, Lanes b) { return each([&](int i) { return a.v[i] - b.v[i]; }); }
+inline Lanes operator*(Lanes a, Lanes b) { return each([&](int i) { return a.v[i] * b.v[i]; }); }
+inline Lanes operator/(Lanes a, Lanes b) { return each([&](int i) { return a.v[i] / b.v[i]; }); }
+inline Lanes operator-(Lanes a) { return each([&](int i) { return -a.v[i]; }); }
+inline Lanes sqrt(Lanes a) { return each([&](int i) { return std::sqrt(a.v[i]); }); }
+inline Lanes abs(Lanes a) { return each([&](int i) { return std::abs(a.v[i]); }); }
+inline Lanes copysign(Lanes a, Lanes b) { return each([&](int i) { return std::copysign(a.v[i], b.v[i]); }); }
+inline Mask operator<(Lanes a, Lanes b) { return {{a.v[0] < b.v[0], a.v[1] < b.v[1]}}; }
+inline Mask operator>(Lanes a, Lanes b) { return {{a.v[0] > b.v[0], a.v[1] > b.v[1]}}; }
+inline Mask operator|(Mask a, Mask b) { return {{a.m[0] || b.m[0], a.m[1] || b.m[1]}}; }
+inline Mask notGreater(Lanes a, Lanes b) { return {{!(a.v[0] > b.v[0]), !(a.v[1] > b.v[1])}}; }
+inline Mask notLess(Lanes a, Lanes b) { return {{!(a.v[0] < b.v[0]), !(a.v[1] < b.v[1])}}; }
+inline bool any(Mask a) { return a.m[0] || a.m[1]; }
+inline Lanes select(Mask c, Lanes a, Lanes b) { return {{c.m[0] ? a.v[0] : b.v[0], c.m[1] ? a.v[1] : b.v[1]}}; }
+inline Lanes keepIf(Mask c, Lanes a) { return {{c.m[0] ? a.v[0] : 0.0, c.m[1] ? a.v[1] : 0.0}}; }
+inline Lanes keepUnless(Mask c, Lanes a) { return {{c.m[0] ? 0.0 : a.v[0], c.m[1] ? 0.0 : a.v[1]}}; }
+#endif
+
+// Coordinate c of the nodes at offsets i0 and i1 (3 x node index) of a 3 x n column-major array.
+inline Lanes gather(const double* p, int i0, int i1, int c) { return loadTwo(p + i0 + c, p + i1 + c); }
+
+// fastAtan2 on two lanes, with the same operations (so bit for bit). Zeros,
+// infinities and NaN set `special`, for fastAtan2 itself to redo.
+inline Lanes fastAtan2(Lanes y, Lanes x, Mask& special) {
+  static constexpr double kAT[] = {3.33333333333329318027e-01,  -1.99999999998764832476e-01, 1.42857142725034663711e-01,
+                                   -1.11111104054623557880e-01, 9.09088713343650656196e-02,  -7.69187620504482999495e-02,
+                                   6.66107313738753120669e-02,  -5.83357013379057348645e-02, 4.97687799461593236017e-02,
+                                   -3.65315727442169155270e-02, 1.62858201153657823623e-02};
+  const Lanes ax = abs(x), ay = abs(y);
+  const Lanes sum = ax + ay;
+  special = notGreater(sum, splat(0.0)) | notLess(sum, splat(1e300));
+  const Mask low = ay < splat(0.41421356237309503) * ax, high = ay > splat(2.4142135623730949) * ax;
+  // The reduction's three cases by masks (low and high exclude each other):
+  // num = ay, -ax or ay - ax; den = ax, ay or ax + ay; base = 0, pi/2 or pi/4
+  // (pi/2 = pi/4 + pi/4 exactly, head and tail).
+  const Lanes num = keepUnless(high, ay) - keepUnless(low, ax);
+  const Lanes den = keepUnless(high, ax) + keepUnless(low, ay);
+  const Lanes pi4 = splat(7.85398163397448278999e-01), pi4_lo = splat(3.06161699786838301793e-17);
+  const Lanes base_hi = keepUnless(low, pi4) + keepIf(high, pi4);
+  const Lanes base_lo = keepUnless(low, pi4_lo) + keepIf(high, pi4_lo);
+  const Lanes t = num / den;
+  const Lanes z = t * t, w = z * z;
+  auto c = [](int i) { return splat(kAT[i]); };
+  const Lanes s1 = z * (c(0) + w * (c(2) + w * (c(4) + w * (c(6) + w * (c(8) + w * c(10))))));
+  const Lanes s2 = w * (c(1) + w * (c(3) + w * (c(5) + w * (c(7) + w * c(9)))));
+  const Lanes a = base_hi - ((t * (s1 + s2) - base_lo) - t);
+  const Lanes angle = select(splat(0.0) < x, a, splat(3.14159265358979311600e+00) - (a - splat(1.2246467991473531772e-16)));
+  return copysign(angle, y);
+}
+
+// Hinges go through the force pass in batches: gradients and atan2 arguments
+// first, then the angles, then the forces. A batch's division chains are
+// independent, so they overlap.
+constexpr int kHingeBatch = 32;
+static_assert(kHingeBatch % 2 == 0, "lanes come in pairs");
+
+struct HingeBatch {
+  // The angle's gradients with respect to x1, o0 and o1; x0's is minus their sum.
+  alignas(16) double g1x[kHingeBatch], g1y[kHingeBatch], g1z[kHingeBatch];
+  alignas(16) double g2x[kHingeBatch], g2y[kHingeBatch], g2z[kHingeBatch];
+  alignas(16) double g3x[kHingeBatch], g3y[kHingeBatch], g3z[kHingeBatch];
+  alignas(16) double sine[kHingeBatch], cosine[kHingeBatch], angle[kHingeBatch];
+};
+
+// hingeTerms and hingeGradient for hinges nodes[0, count) at positions px.
+// Lanes are filled in pairs: an odd count's last lane repeats its hinge.
+void hingeLanes(const double* px, const std::array<int, 4>* nodes, int count, HingeBatch& h) {
+  for (int k = 0; k < count; k += 2) {
+    const std::array<int, 4>& p = nodes[k];
+    const std::array<int, 4>& q = nodes[k + 1 < count ? k + 1 : k];
+    const int p0 = 3 * p[0], p1 = 3 * p[1], p2 = 3 * p[2], p3 = 3 * p[3];
+    const int q0 = 3 * q[0], q1 = 3 * q[1], q2 = 3 * q[2], q3 = 3 * q[3];
+    const Lanes x0x = gather(px, p0, q0, 0), x0y = gather(px, p0, q0, 1), x0z = gather(px, p0, q0, 2);
+    const Lanes x1x = gather(px, p1, q1, 0), x1y = gather(px, p1, q1, 1), x1z = gather(px, p1, q1, 2);
+    const Lanes ex = x1x - x0x, ey = x1y - x0y, ez = x1z - x0z;
+    const Lanes d0x = gather(px, p2, q2, 0) - x0x, d0y = gather(px, p2, q2, 1) - x0y, d0z = gather(px, p2, q2, 2) - x0z;
+    const Lanes o1x = gather(px, p3, q3, 0), o1y = gather(px, p3, q3, 1), o1z = gather(px, p3, q3, 2);
+    const Lanes d1x = o1x - x1x, d1y = o1y - x1y, d1z = o1z - x1z;
+    const Lanes len = sqrt(ex * ex + ey * ey + ez * ez);
+    // n0 = e x d0, n1 = d1 x e.
+    const Lanes n0x = ey * d0z - ez * d0y, n0y = ez * d0x - ex * d0z, n0z = ex * d0y - ey * d0x;
+    const Lanes n1x = d1y * ez - d1z * ey, n1y = d1z * ex - d1x * ez, n1z = d1x * ey - d1y * ex;
+    const Lanes one = splat(1.0);
+    const Lanes r0 = one / (n0x * n0x + n0y * n0y + n0z * n0z), r1 = one / (n1x * n1x + n1y * n1y + n1z * n1z);
+    const Lanes a0x = n0x * r0, a0y = n0y * r0, a0z = n0z * r0;
+    const Lanes a1x = n1x * r1, a1y = n1y * r1, a1z = n1z * r1;
+    // Moving an opposite node along its face normal folds the hinge: d theta / d o = -|e| n / |n|^2.
+    const Lanes m = -len;
+    store(h.g2x + k, m * a0x), store(h.g2y + k, m * a0y), store(h.g2z + k, m * a0z);
+    store(h.g3x + k, m * a1x), store(h.g3y + k, m * a1y), store(h.g3z + k, m * a1z);
+    // The hinge nodes share the rest by lever arms along the edge (translation invariance).
+    const Lanes inv_len = one / len;
+    const Lanes t0 = (d0x * ex + d0y * ey + d0z * ez) * inv_len;
+    const Lanes f0x = o1x - x0x, f0y = o1y - x0y, f0z = o1z - x0z;  // o1 - x0
+    const Lanes t1 = (f0x * ex + f0y * ey + f0z * ez) * inv_len;
+    store(h.g1x + k, t0 * a0x + t1 * a1x), store(h.g1y + k, t0 * a0y + t1 * a1y), store(h.g1z + k, t0 * a0z + t1 * a1z);
+    // atan2(len y, len x) = atan2(y, x): the unit edge is not needed.
+    const Lanes cx = n0y * n1z - n0z * n1y, cy = n0z * n1x - n0x * n1z, cz = n0x * n1y - n0y * n1x;
+    store(h.sine + k, cx * ex + cy * ey + cz * ez);
+    store(h.cosine + k, len * (n0x * n1x + n0y * n1y + n0z * n1z));
+  }
+  // The angles in a loop of their own: short iterations let several of their
+  // long chains (a division, then the polynomial) be in flight at once.
+  for (int k = 0; k < count; k += 2) {
+    Mask special;
+    store(h.angle + k, fastAtan2(load(h.sine + k), load(h.cosine + k), special));
+    if (any(special)) {
+      for (int i = k; i < k + 2; ++i) h.angle[i] = fastAtan2(h.sine[i], h.cosine[i]);
+    }
+  }
+}
+
 }  // namespace
 
 double dihedralAngle(const Vec3& e0, const Vec3& e1, const Vec3& o0, const Vec3& o1) {
@@ -177,49 +346,70 @@ void computeForces(const MassSpringModel& model, const Points3& x, const Points3
   const double* mass = model.mass.data();
   const double* drag = model.drag.data();
   for (int i = 0; i < n; ++i) f.col(i) = f_ext.col(i) + mass[i] * g - drag[i] * v.col(i);
+  // Column-major 3 x n: node i's coordinates are at 3 i, 3 i + 1, 3 i + 2.
+  const double* px = x.data();
+  const double* pv = v.data();
+  double* pf = f.data();
   const SpringSet& s = model.springs;
   const int* si = s.i.data();
   const int* sj = s.j.data();
   const double* sk = s.stiffness.data();
   const double* sl = s.rest_length.data();
   const double* sc = s.damping.data();
-  for (int e = 0, m = s.size(); e < m; ++e) {
-    const int a = si[e], b = sj[e];
-    const Vec3 d = x.col(a) - x.col(b);
-    const double len2 = d.squaredNorm();
-    if (len2 <= 0.0) continue;  // coincident nodes: no defined direction, no force
-    const double len = std::sqrt(len2);
-    const Vec3 u = d * (1.0 / len);
-    const double magnitude = sk[e] * (len - sl[e]) + sc[e] * u.dot(v.col(a) - v.col(b));
-    const Vec3 fu = magnitude * u;
-    f.col(a) -= fu;
-    f.col(b) += fu;
+  // Springs two at a time; an odd count's last spring pairs with itself and is applied once.
+  for (int e = 0, m = s.size(); e < m; e += 2) {
+    const int e1 = e + 1 < m ? e + 1 : e;
+    const int a0 = 3 * si[e], b0 = 3 * sj[e], a1 = 3 * si[e1], b1 = 3 * sj[e1];
+    const Lanes dx = gather(px, a0, a1, 0) - gather(px, b0, b1, 0);
+    const Lanes dy = gather(px, a0, a1, 1) - gather(px, b0, b1, 1);
+    const Lanes dz = gather(px, a0, a1, 2) - gather(px, b0, b1, 2);
+    const Lanes len = sqrt(dx * dx + dy * dy + dz * dz);
+    const Lanes inv = select(splat(0.0) < len, splat(1.0) / len, splat(0.0));  // coincident nodes: u = 0, no force
+    const Lanes ux = dx * inv, uy = dy * inv, uz = dz * inv;
+    const Lanes rate = ux * (gather(pv, a0, a1, 0) - gather(pv, b0, b1, 0)) + uy * (gather(pv, a0, a1, 1) - gather(pv, b0, b1, 1)) +
+                       uz * (gather(pv, a0, a1, 2) - gather(pv, b0, b1, 2));  // u . (va - vb)
+    // k (l - l0) + c u . (va - vb) along u = d / l: one square root, one division.
+    const Lanes magnitude = loadTwo(sk + e, sk + e1) * (len - loadTwo(sl + e, sl + e1)) + loadTwo(sc + e, sc + e1) * rate;
+    alignas(16) double fx[2], fy[2], fz[2];
+    store(fx, magnitude * ux), store(fy, magnitude * uy), store(fz, magnitude * uz);
+    pf[a0] -= fx[0], pf[a0 + 1] -= fy[0], pf[a0 + 2] -= fz[0];
+    pf[b0] += fx[0], pf[b0 + 1] += fy[0], pf[b0 + 2] += fz[0];
+    if (e1 != e) {
+      pf[a1] -= fx[1], pf[a1 + 1] -= fy[1], pf[a1 + 2] -= fz[1];
+      pf[b1] += fx[1], pf[b1 + 1] += fy[1], pf[b1 + 2] += fz[1];
+    }
   }
-  // Hinges in batches: gradients first, then the batch's atan2 calls back to
-  // back. Their division chains are independent, so they overlap; one hinge
-  // at a time left the core waiting on each chain in turn.
   const BendingSet& bs = model.bending;
   const std::array<int, 4>* nodes = bs.nodes.data();
   const double* bk = bs.stiffness.data();
   const double* b0 = bs.rest_angle.data();
   const double* bc = bs.damping.data();
-  constexpr int kBatch = 32;
-  std::array<Vec3, 4> grad[kBatch];
-  double sine[kBatch], cosine[kBatch];
-  for (int begin = 0, m = bs.size(); begin < m; begin += kBatch) {
-    const int count = std::min(kBatch, m - begin);
-    for (int k = 0; k < count; ++k) {
-      const std::array<int, 4>& nd = nodes[begin + k];
-      hingeTerms(x.col(nd[0]), x.col(nd[1]), x.col(nd[2]), x.col(nd[3]), grad[k], sine[k], cosine[k]);
-    }
-    for (int k = 0; k < count; ++k) sine[k] = fastAtan2(sine[k], cosine[k]);
+  HingeBatch h;
+  for (int begin = 0, m = bs.size(); begin < m; begin += kHingeBatch) {
+    const int count = std::min(kHingeBatch, m - begin);
+    hingeLanes(px, nodes + begin, count, h);
     for (int k = 0; k < count; ++k) {
       const int e = begin + k;
       const std::array<int, 4>& nd = nodes[e];
-      const std::array<Vec3, 4>& g = grad[k];
-      const double rate = g[0].dot(v.col(nd[0])) + g[1].dot(v.col(nd[1])) + g[2].dot(v.col(nd[2])) + g[3].dot(v.col(nd[3]));
-      const double magnitude = bk[e] * (sine[k] - b0[e]) + bc[e] * rate;
-      for (int j = 0; j < 4; ++j) f.col(nd[j]) -= magnitude * g[j];
+      const double g1x = h.g1x[k], g1y = h.g1y[k], g1z = h.g1z[k];
+      const double g2x = h.g2x[k], g2y = h.g2y[k], g2z = h.g2z[k];
+      const double g3x = h.g3x[k], g3y = h.g3y[k], g3z = h.g3z[k];
+      const double g0x = -(g1x + g2x + g3x), g0y = -(g1y + g2y + g3y), g0z = -(g1z + g2z + g3z);
+      const double* v0 = pv + 3 * nd[0];
+      const double* v1 = pv + 3 * nd[1];
+      const double* v2 = pv + 3 * nd[2];
+      const double* v3 = pv + 3 * nd[3];
+      const double rate = (g0x * v0[0] + g0y * v0[1] + g0z * v0[2]) + (g1x * v1[0] + g1y * v1[1] + g1z * v1[2]) +
+                          (g2x * v2[0] + g2y * v2[1] + g2z * v2[2]) + (g3x * v3[0] + g3y * v3[1] + g3z * v3[2]);
+      const double magnitude = bk[e] * (h.angle[k] - b0[e]) + bc[e] * rate;
+      double* f0 = pf + 3 * nd[0];
+      double* f1 = pf + 3 * nd[1];
+      double* f2 = pf + 3 * nd[2];
+      double* f3 = pf + 3 * nd[3];
+      f0[0] -= magnitude * g0x, f0[1] -= magnitude * g0y, f0[2] -= magnitude * g0z;
+      f1[0] -= magnitude * g1x, f1[1] -= magnitude * g1y, f1[2] -= magnitude * g1z;
+      f2[0] -= magnitude * g2x, f2[1] -= magnitude * g2y, f2[2] -= magnitude * g2z;
+      f3[0] -= magnitude * g3x, f3[1] -= magnitude * g3y, f3[2] -= magnitude * g3z;
     }
   }
   const LinearSpringSet& ls = model.linear;
