@@ -206,6 +206,7 @@ Sliding slidingLoad(const tissue::TriangleMesh& mesh, const tissue::MassSpringMo
   idef.kind = tissue::IntegratorKind::kFastImplicit;
   tissue::LocalizedBody body(mesh, surface, tissue::LocalizedKind::kHybrid, centerline, ldef, idef);
   const double speed = 10e-3, dt = 1e-3, spacing = vessel.length / (vessel.rings - 1), z0 = 20e-3;
+  body.prepare(dt);  // as the World does when it builds the body
   Sliding out;
   std::vector<double> us;
   double last_energy = 0.0;
@@ -391,7 +392,7 @@ int main(int argc, char** argv) {
           << " | " << (c.outside < 0 ? std::string("- (none outside)") : fixed(100 * c.outside, 1) + "%") << " |\n";
   }
 
-  // The sliding load, under the default policy and fixed 5 mm regions.
+  // The sliding load, under the default policy and fixed 5 and 2 mm regions.
   std::ostringstream sliding;
   sliding << "| region policy | median µs | p99 µs | max µs | max µs, frames finishing a region change | frames over 1 ms | CPU µs, largest frame | frames over 1 ms of CPU | region changes | largest ΔE per frame at a change / ordinary |\n"
           << "|---|---|---|---|---|---|---|---|---|---|\n";
@@ -401,11 +402,16 @@ int main(int argc, char** argv) {
     five.growth_step = 0.0;
     tissue::LocalizationDef grow_spread, five_spread = five;
     grow_spread.change_budget_us = five_spread.change_budget_us = kSpreadBudget;
+    // Table 1's 2 mm rows: the GF accuracy goals' size, its changes spread at 40 µs.
+    tissue::LocalizationDef two_spread = five;
+    two_spread.initial_radius = 2e-3;
+    two_spread.change_budget_us = 40.0;
     const std::pair<const char*, tissue::LocalizationDef> policies[] = {
         {"grow 4 to 16 mm (default), changes at once", tissue::LocalizationDef{}},
         {"grow 4 to 16 mm (default), changes spread", grow_spread},
         {"fixed 5 mm, changes at once", five},
-        {"fixed 5 mm, changes spread", five_spread}};
+        {"fixed 5 mm, changes spread", five_spread},
+        {"fixed 2 mm, changes spread (40 µs)", two_spread}};
     for (const auto& [label, ldef] : policies) {
       std::vector<double> median, p99, max, change_max, over, cpu_max, cpu_over;
       Sliding first;
@@ -477,9 +483,9 @@ int main(int argc, char** argv) {
          "in the fully simulated hybrid. The Hybrid issue's goals: within 10% and at least 90%. Smallest size meeting "
          "both at 20, 50 and 100 mN: **"
       << group_pick
-      << "** (Table 1 times it beside the 5 mm regions picked above for their LF accuracy). Smaller regions are the "
-         "more accurate here: the global response is the calibrated centerline's, and a larger patch carries less "
-         "of the wall's stretch and bending than its area share (docs/hybrid.md).\n\n"
+      << "** (Table 1 times it beside the 5 mm regions picked above for their LF accuracy). The small regions come "
+         "closest here: the global response is the calibrated centerline's, and a mid-sized patch carries less of "
+         "the wall's stretch and bending than its area share (docs/hybrid.md).\n\n"
       << group.str()
       << "\n## Sliding load\n\n"
       << "The Hybrid issue's sliding load: 20 mN along -x on the line of vertex 0 of the even rings, moving 20 mm "
@@ -487,7 +493,7 @@ int main(int argc, char** argv) {
          "with fast implicit, LocalizedBody stepped directly (no World). Changes at once: change_budget_us 0 (the "
          "default); spread: change_budget_us "
       << fixed(kSpreadBudget, 0)
-      << " (a new or released region built and factored in slices of that much estimated work a frame; growth is "
+      << " (40 for the 2 mm regions; a new or released region built and factored in slices of that much estimated work a frame; growth is "
          "made at once either way). Timing columns: medians over " << runs
       << " runs; region changes and energy from the first run. ΔE: the largest change of elastic plus kinetic energy "
          "across one frame from frame 200 on, over the frames that finished a region change and over the others "
