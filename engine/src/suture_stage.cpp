@@ -52,7 +52,10 @@ void SutureStage::carryReleasedNeedles(World::Impl& w) {
   for (std::size_t k = 0; k < needle_slot_.size(); ++k) {
     const tools::ToolId id = w.tool_slots[needle_slot_[k]].id;
     std::vector<StuckPoint>& stuck = stuck_[k];
-    std::vector<Vec3> points, holes;
+    std::vector<Vec3>& points = carried_points_W_;
+    std::vector<Vec3>& holes = carried_holes_W_;
+    points.clear();
+    holes.clear();
     const Pose X_WT = w.tool_world->pose(id);
     if (!w.tool_world->grasped(id)) {
       for (const tissue::TissuePuncture& p : piercing_.punctures) {

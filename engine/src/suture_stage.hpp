@@ -62,6 +62,7 @@ class SutureStage {
     Vec3 p_TQ = Vec3::Zero();  // the shaft point stuck in it, tool frame
   };
   std::vector<std::vector<StuckPoint>> stuck_;  // per needle, while released in tissue
+  std::vector<Vec3> carried_points_W_, carried_holes_W_;  // carryReleasedNeedles' pairs, storage kept
 
   // The thread, on needle 0's tail.
   std::optional<suture::SutureModel> thread_model_;

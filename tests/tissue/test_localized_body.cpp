@@ -60,6 +60,19 @@ Points3 surfaceUnderGlobalLoad(double total) {
   EXPECT_LT(solveStatic(vessel().surface, full, 1e-11), 1e-9);
   return full.x;
 }
+// Fixed regions (growth_step 0) of `radius`, their changes spread at `budget_us` (0: at once).
+LocalizationDef fixedRegions(double radius, double budget_us = 0.0) {
+  LocalizationDef d;
+  d.initial_radius = radius;
+  d.growth_step = 0.0;
+  d.change_budget_us = budget_us;
+  return d;
+}
+IntegratorDef fastImplicit() {
+  IntegratorDef d;
+  d.kind = IntegratorKind::kFastImplicit;
+  return d;
+}
 Points3 localizedUnderGlobalLoad(LocalizedKind kind, const LocalizationDef& ldef, double total,
                                  std::vector<int>* region = nullptr) {
   const Vessel& v = vessel();
@@ -131,9 +144,8 @@ TEST(LocalizedBody, HybridUnderGlobalLoadMatchesTheFullModel) {
 // on) these were 0.47 and 0.49.
 TEST(LocalizedBody, HybridWithSmallRegionsCarriesTheGlobalLoadThroughTheCenterline) {
   const Vessel& v = vessel();
-  LocalizationDef small, all;
-  small.initial_radius = 5e-3;
-  small.growth_step = 0.0;
+  const LocalizationDef small = fixedRegions(5e-3);
+  LocalizationDef all;
   all.simulate_all = true;
   std::vector<int> region;
   const Points3 x = localizedUnderGlobalLoad(LocalizedKind::kHybrid, small, 0.02, &region);
@@ -221,10 +233,7 @@ TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithoutEnergyJumps) {
 // The same with fixed 5 mm regions whose changes are spread over frames: the
 // load meanwhile acts through the centerline, and the swap adds no jump.
 TEST(LocalizedBody, HybridRegionFollowsASlidingLoadWithSpreadChanges) {
-  LocalizationDef spread_def;
-  spread_def.initial_radius = 5e-3;
-  spread_def.growth_step = 0.0;
-  spread_def.change_budget_us = 300.0;
+  const LocalizationDef spread_def = fixedRegions(5e-3, 300.0);
   int spread = 0;
   slideLoadAndCheckEnergy(spread_def, 3, &spread);
   EXPECT_GE(spread, 3);  // each change took more than one frame
@@ -345,9 +354,7 @@ TEST(LocalizedBody, IncisionInputIsChecked) {
 // arrives, none after, however much the boundary still moves.
 TEST(LocalizedBody, ZeroGrowthStepKeepsTheRegionFixed) {
   const Vessel& v = vessel();
-  LocalizationDef fixed;
-  fixed.initial_radius = 5e-3;
-  fixed.growth_step = 0.0;
+  const LocalizationDef fixed = fixedRegions(5e-3);
   LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, IntegratorDef{});
   const int loaded = 28 * v.def.around + 5;
   hybrid.externalForces().col(loaded) = Vec3(0, -0.02, 0);
@@ -369,12 +376,8 @@ TEST(LocalizedBody, ZeroGrowthStepKeepsTheRegionFixed) {
 // implicit: the prepared rest factor is the one the step would have made).
 TEST(LocalizedBody, RegionChangeSpreadOverFramesCarriesTheStateExactly) {
   const Vessel& v = vessel();
-  LocalizationDef fixed;
-  fixed.initial_radius = 5e-3;
-  fixed.growth_step = 0.0;
-  fixed.change_budget_us = 100.0;
-  IntegratorDef fast;
-  fast.kind = IntegratorKind::kFastImplicit;
+  const LocalizationDef fixed = fixedRegions(5e-3, 100.0);
+  const IntegratorDef fast = fastImplicit();
   auto make = [&] {
     LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
     applyGlobalLoad(body.externalForces(), 0.05);
@@ -423,12 +426,8 @@ TEST(LocalizedBody, RegionChangeSpreadOverFramesCarriesTheStateExactly) {
 // unprepared body's bit for bit.
 TEST(LocalizedBody, PreparedBodyFactorsNothingInItsFirstFrame) {
   const Vessel& v = vessel();
-  LocalizationDef fixed;
-  fixed.initial_radius = 2e-3;
-  fixed.growth_step = 0.0;
-  fixed.change_budget_us = 40.0;
-  IntegratorDef fast;
-  fast.kind = IntegratorKind::kFastImplicit;
+  const LocalizationDef fixed = fixedRegions(2e-3, 40.0);
+  const IntegratorDef fast = fastImplicit();
   LocalizedBody prepared(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
   LocalizedBody plain(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
   EXPECT_THROW(prepared.prepare(0.0), InputError);
@@ -454,14 +453,8 @@ TEST(LocalizedBody, PreparedBodyFactorsNothingInItsFirstFrame) {
 // unbounded budget (0): the same trajectory, bit for bit.
 TEST(LocalizedBody, RegionChangeWithinTheBudgetIsMadeInItsFrame) {
   const Vessel& v = vessel();
-  LocalizationDef fixed;
-  fixed.initial_radius = 3e-3;
-  fixed.growth_step = 0.0;
-  fixed.change_budget_us = 800.0;
-  LocalizationDef unbounded = fixed;
-  unbounded.change_budget_us = 0.0;
-  IntegratorDef fast;
-  fast.kind = IntegratorKind::kFastImplicit;
+  const LocalizationDef fixed = fixedRegions(3e-3, 800.0), unbounded = fixedRegions(3e-3);
+  const IntegratorDef fast = fastImplicit();
   LocalizedBody a(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixed, fast);
   LocalizedBody b(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, unbounded, fast);
   a.externalForces().col(570) = b.externalForces().col(570) = Vec3(-0.02, 0, 0);

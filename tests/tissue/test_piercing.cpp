@@ -82,6 +82,18 @@ ShaftView view(const std::vector<Vec3>& pts, const Vec3& v = Vec3::Zero()) {
   return s;
 }
 
+// The state after the shaft's tip, in contact with the patch at b, was checked
+// once for piercing (the caller checks the puncture is there).
+PiercingState pierceAt(const Patch& patch, const PiercingDef& def, const std::vector<Vec3>& shaft, const Vec3& b) {
+  PiercingState st = makePiercingState(1);
+  const ShaftView needle = view(shaft);
+  const collision::Contact contact = patch.tipContact(b, shaft);
+  std::vector<Event> events;
+  updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1}, {&needle, 1},
+                 0, events);
+  return st;
+}
+
 TEST(Piercing, ValidateNamesTheField) {
   PiercingDef d;
   d.threshold = -0.1;
@@ -265,15 +277,8 @@ TEST(Piercing, ShaftFrictionAndHold) {
   const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
   PiercingDef def;
   def.threshold = 0.5;
-  PiercingState st = makePiercingState(1);
-  {
-    const ShaftView needle = view(shaft);
-    const collision::Contact contact = patch.tipContact(b, shaft);
-    std::vector<Event> events;
-    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
-                   {&needle, 1}, 0, events);
-    ASSERT_EQ(st.punctures.size(), 1u);
-  }
+  PiercingState st = pierceAt(patch, def, shaft, b);
+  ASSERT_EQ(st.punctures.size(), 1u);
   const TissuePuncture& p = st.punctures[0];
   for (double speed : {0.0, 1e-4, 1e-3, 0.1, -0.1}) {
     // Needle moving down (-y, into the tissue) at `speed`; the tissue at rest.
@@ -320,15 +325,8 @@ TEST(Piercing, AStuckNeedleHasHoldsButNoShaftFriction) {
   const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
   PiercingDef def;
   def.threshold = 0.5;
-  PiercingState st = makePiercingState(1);
-  {
-    const ShaftView needle = view(shaft);
-    const collision::Contact contact = patch.tipContact(b, shaft);
-    std::vector<Event> events;
-    updatePiercing(def, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {&contact, 1},
-                   {&needle, 1}, 0, events);
-    ASSERT_EQ(st.punctures.size(), 1u);
-  }
+  PiercingState st = pierceAt(patch, def, shaft, b);
+  ASSERT_EQ(st.punctures.size(), 1u);
   ShaftView needle = view(shaft, Vec3(0, -0.1, 0));
   needle.stuck = true;
   Points3 f = Points3::Zero(3, patch.model.nodeCount());
