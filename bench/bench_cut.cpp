@@ -2,7 +2,8 @@
 // topology edit's own cost, beside an in-run unit (one explicit force pass over
 // the same vessel's surface model). Prints a markdown table and writes it to
 // docs/results/cut.md. Usage: bench_cut [--runs N] [scene.json ...] (default: 3 runs of
-// assets/scenes/cut.json and cut_hybrid.json).
+// assets/scenes/cut.json and cut_hybrid.json). Only the default scene list writes
+// docs/results/cut.md; a run on other scenes prints its tables and leaves the file alone.
 #include <sutura/engine/scene.hpp>
 #include <sutura/engine/world.hpp>
 #include <sutura/tissue/mass_spring.hpp>
@@ -14,6 +15,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -161,16 +163,29 @@ int main(int argc, char** argv) {
     const std::string a = argv[i];
     if (a == "--runs" && i + 1 < argc) {
       runs = std::max(1, std::atoi(argv[++i]));
+    } else if (a == "-h" || a == "--help" || a.rfind("--", 0) == 0) {
+      std::fprintf(a == "-h" || a == "--help" ? stdout : stderr,
+                   "usage: bench_cut [--runs N] [scene.json ...]\n"
+                   "  default: 3 runs of assets/scenes/cut.json and cut_hybrid.json, written to docs/results/cut.md\n");
+      return a == "-h" || a == "--help" ? 0 : 2;
     } else {
       scenes.push_back(a);
     }
   }
-  if (scenes.empty()) {
+  const bool default_scenes = scenes.empty();
+  if (default_scenes) {
     scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut.json");
     scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut_hybrid.json");
   }
   std::vector<SceneDef> defs;
-  for (const std::string& s : scenes) defs.push_back(loadSceneFile(s));
+  for (const std::string& s : scenes) {
+    try {
+      defs.push_back(loadSceneFile(s));
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "bench_cut: %s\n", e.what());
+      return 2;
+    }
+  }
   // Runs interleaved over the scenes, so a slow spell of the machine hits all of them.
   std::vector<std::vector<SceneRun>> results(scenes.size());
   for (int r = 0; r < runs; ++r)
@@ -184,6 +199,6 @@ int main(int argc, char** argv) {
     std::fputs(t.c_str(), stdout);
     report += t;
   }
-  std::ofstream(std::string(SUTURA_SOURCE_DIR) + "/docs/results/cut.md") << report;
+  if (default_scenes) std::ofstream(std::string(SUTURA_SOURCE_DIR) + "/docs/results/cut.md") << report;
   return 0;
 }
