@@ -407,6 +407,11 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     checkNonNegative(cd.stretch_stiffness, c.field("stretch_stiffness"), "N/m");
     checkNonNegative(cd.bending_stiffness, c.field("bending_stiffness"), "N/m");
     checkNonNegative(cd.radial_stiffness, c.field("radial_stiffness"), "N/m");
+    checkNonNegative(cd.ovalisation_stiffness, c.field("ovalisation_stiffness"), "N/m");
+    checkNonNegative(cd.ovalisation_coupling, c.field("ovalisation_coupling"), "N/m");
+    if (cd.ovalisation_coupling > 0 && !(cd.ovalisation_stiffness > 0))
+      throw InputError(c.field("ovalisation_coupling").str(),
+                       "needs \"ovalisation_stiffness\" > 0 (without it the hybrid has no ovalisation)");
   }
   const FieldPath pins = tissue.field("pins");
   for (std::size_t i = 0; i < scene.tissue.pins.size(); ++i) {
@@ -791,11 +796,14 @@ void readLocalization(const json& j, const std::string& where, tissue::Localizat
 
 void readCenterline(const json& j, const std::string& where, tissue::CenterlineDef& d) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"node_count", "stretch_stiffness", "bending_stiffness", "radial_stiffness"});
+  Reader::checkKeys(j, where, {"node_count", "stretch_stiffness", "bending_stiffness", "radial_stiffness",
+                               "ovalisation_stiffness", "ovalisation_coupling"});
   optional(j, where, "node_count", d.node_count, kInt);
   optional(j, where, "stretch_stiffness", d.stretch_stiffness, numberIn("N/m"));
   optional(j, where, "bending_stiffness", d.bending_stiffness, numberIn("N/m"));
   optional(j, where, "radial_stiffness", d.radial_stiffness, numberIn("N/m"));
+  optional(j, where, "ovalisation_stiffness", d.ovalisation_stiffness, numberIn("N/m"));
+  optional(j, where, "ovalisation_coupling", d.ovalisation_coupling, numberIn("N/m"));
 }
 
 void readTissue(const json& j, const std::string& where, const std::string& base_dir, TissueDef& tissue) {

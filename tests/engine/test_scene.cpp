@@ -647,5 +647,19 @@ TEST(SceneParseTest, LocalizationChangeBudget) {
             "/tissue/localization/change_budget_us");
 }
 
+TEST(SceneParseTest, CenterlineOvalisation) {
+  const SceneDef off = parseScene(R"({"tissue": {"model": "hybrid"}})");
+  EXPECT_EQ(off.tissue.centerline.ovalisation_stiffness, 0.0);
+  EXPECT_EQ(off.tissue.centerline.ovalisation_coupling, 0.0);
+  const SceneDef on = parseScene(
+      R"({"tissue": {"model": "hybrid", "centerline": {"ovalisation_stiffness": 14.3, "ovalisation_coupling": 188.9}}})");
+  EXPECT_EQ(on.tissue.centerline.ovalisation_stiffness, 14.3);
+  EXPECT_EQ(on.tissue.centerline.ovalisation_coupling, 188.9);
+  EXPECT_EQ(errorAt(R"({"tissue": {"model": "hybrid", "centerline": {"ovalisation_stiffness": -1}}})"),
+            "/tissue/centerline/ovalisation_stiffness");
+  EXPECT_EQ(errorAt(R"({"tissue": {"model": "hybrid", "centerline": {"ovalisation_coupling": 5}}})"),
+            "/tissue/centerline/ovalisation_coupling");
+}
+
 }  // namespace
 }  // namespace sutura

@@ -173,5 +173,43 @@ TEST(Centerline, CompleteCutSplitsTheLineBetweenThePieces) {
   EXPECT_THROW(cutCenterline(line, std::vector<int>(3, 0), 2, rest, mass), InputError);
 }
 
+// The n = 2 shape: a unit amplitude a moves the point at angle 0 (from
+// axis.unitOrthogonal()) out by 1 and the points at +-90 degrees in by 1, b
+// does the same at 45 degrees, the axial offset does not matter, a point on
+// the axis does not move, and the ring's perimeter does not change to first
+// order (inextensional), where a pure radial 2-lobe would stretch it.
+TEST(Centerline, OvalisationShapeIsInextensional) {
+  const Vec3 t = Vec3(0.2, -0.3, 1.0).normalized();
+  const Vec3 e1 = t.unitOrthogonal(), e2 = t.cross(e1);
+  const double r = 3e-3;
+  auto at = [&](double angle, double axial = 0.0) { return r * (std::cos(angle) * e1 + std::sin(angle) * e2) + axial * t; };
+  const Mat3 P0 = ovalisationShape(t, at(0.0, 2e-3));
+  EXPECT_LT((P0.col(0) - e1).norm(), 1e-12);
+  EXPECT_LT((P0.col(1) - 0.5 * e2).norm(), 1e-12);
+  EXPECT_EQ(P0.col(2).norm(), 0.0);
+  EXPECT_LT((ovalisationShape(t, at(M_PI / 2)).col(0) + e2).norm(), 1e-12);  // at 90 degrees: in by 1
+  const Vec3 d45 = (e1 + e2).normalized();
+  EXPECT_NEAR(ovalisationShape(t, at(M_PI / 4)).col(1).dot(d45), 1.0, 1e-12);
+  EXPECT_EQ(ovalisationShape(t, 1e-3 * t).norm(), 0.0);
+  // Every edge of a 400-gon keeps its length to first order under amplitude
+  // eps (hoop strain u_r + du_t/dt = 0), where the radial part alone stretches
+  // them by up to eps / r.
+  const int n = 400;
+  const double eps = 1e-7;
+  for (const Vec3& amp : {Vec3(1, 0, 0), Vec3(0, 1, 0)}) {
+    double strain = 0.0, radial_strain = 0.0;
+    for (int k = 0; k < n; ++k) {
+      const Vec3 a = at(2 * M_PI * k / n), b = at(2 * M_PI * (k + 1) / n);
+      const Vec3 ua = ovalisationShape(t, a) * amp, ub = ovalisationShape(t, b) * amp;
+      const Vec3 ra = ua.dot(a.normalized()) * a.normalized(), rb = ub.dot(b.normalized()) * b.normalized();
+      const double l = (b - a).norm();
+      strain = std::max(strain, std::abs((b + eps * ub - a - eps * ua).norm() / l - 1.0));
+      radial_strain = std::max(radial_strain, std::abs((b + eps * rb - a - eps * ra).norm() / l - 1.0));
+    }
+    EXPECT_LT(strain, 1e-3 * eps / r);
+    EXPECT_GT(radial_strain, 0.9 * eps / r);
+  }
+}
+
 }  // namespace
 }  // namespace sutura::tissue

@@ -514,5 +514,133 @@ TEST(LocalizedBody, HybridOfTwoPiecesHasACenterlineCutBetweenThem) {
   EXPECT_LT(second, 1e-12);
 }
 
+// Ovalisation (docs/hybrid.md): fitted once for the file.
+const OvalisationFit& ovalisationFit() {
+  static const OvalisationFit f = fitOvalisation(vessel().mesh, vessel().surface);
+  return f;
+}
+CenterlineDef ovalised() {
+  CenterlineDef d = calibration().fitted;
+  d.ovalisation_stiffness = ovalisationFit().stiffness;
+  d.ovalisation_coupling = ovalisationFit().coupling;
+  return d;
+}
+
+// The chain reproduces the surface's n = 2 amplitudes away from the load, and
+// both fall off along the axis on either side.
+TEST(LocalizedBody, OvalisationFitFollowsTheSurfacesProfile) {
+  const OvalisationFit& f = ovalisationFit();
+  std::printf("ovalisation fit: stiffness %.4g N/m, coupling %.4g N/m, rms log error %.3f (load at vertex %d, node %d)\n",
+              f.stiffness, f.coupling, f.residual, f.load_vertex, f.load_node);
+  EXPECT_GT(f.stiffness, 0.0);
+  EXPECT_GT(f.coupling, 0.0);
+  EXPECT_LT(f.residual, 0.2);
+  for (int side : {-1, 1}) {
+    for (int d = 1; d <= 10; ++d) {
+      const int c = f.load_node + side * d;
+      EXPECT_LT(f.surface_amplitude[c], f.surface_amplitude[c - side]) << "node " << c;
+      EXPECT_LT(f.chain_amplitude[c], f.chain_amplitude[c - side]) << "node " << c;
+      if (d >= 2) {
+        EXPECT_NEAR(f.chain_amplitude[c] / f.surface_amplitude[c], 1.0, 0.35) << "node " << c;
+      }
+    }
+  }
+}
+
+// A point load on small fixed regions: the rigid sections make the wall 23%
+// too stiff against the same model fully simulated (Table 1); the ovalising
+// sections take back most of it. The rebuilt wall beside the region moves with
+// the region (no crease: the largest edge strain stays near the fully
+// simulated one), and under GF the mid-span still follows the full model.
+TEST(LocalizedBody, OvalisationSoftensSmallRegionsUnderAPointLoad) {
+  const Vessel& v = vessel();
+  const int vertex = ovalisationFit().load_vertex;
+  const Points3 normals = vertexNormals(v.mesh.vertices, v.mesh.triangles);
+  const Vec3 force = -0.02 * normals.col(vertex);
+  auto indent = [&](const CenterlineDef& c, const LocalizationDef& l, Points3* x = nullptr, Points3* q = nullptr) {
+    LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, c, l, IntegratorDef{});
+    body.externalForces().col(vertex) = force;
+    body.solveStatic(1e-11);
+    if (x) *x = body.positions();
+    if (q) *q = body.ovalisation();
+    return (body.positions().col(vertex) - v.surface.rest_positions.col(vertex)).dot(force.normalized());
+  };
+  LocalizationDef all;
+  all.simulate_all = true;
+  Points3 x_all, x_rigid, x_oval, q;
+  const double full = indent(calibration().fitted, all, &x_all);
+  const double rigid = indent(calibration().fitted, fixedRegions(2e-3), &x_rigid);
+  const double oval = indent(ovalised(), fixedRegions(2e-3), &x_oval, &q);
+  auto maxStrain = [&](const Points3& x) {
+    double w = 0.0;
+    const SpringSet& s = v.surface.springs;
+    for (int e = 0; e < s.size(); ++e)
+      w = std::max(w, std::abs((x.col(s.i[e]) - x.col(s.j[e])).norm() / s.rest_length[e] - 1.0));
+    return w;
+  };
+  std::printf("LF 20 mN, 2 mm regions: rigid sections %+.1f%%, ovalising %+.1f%% against fully simulated; max edge strain %.2f%% / %.2f%% / %.2f%%\n",
+              100 * (rigid / full - 1), 100 * (oval / full - 1), 100 * maxStrain(x_rigid), 100 * maxStrain(x_oval),
+              100 * maxStrain(x_all));
+  EXPECT_LT(rigid / full - 1, -0.18);
+  EXPECT_GT(oval / full - 1, -0.12);
+  EXPECT_LT(oval / full - 1, 0.05);
+  EXPECT_LT(maxStrain(x_oval), 2.0 * maxStrain(x_all));
+  const int node = ovalisationFit().load_node;
+  EXPECT_GT(q.col(node).norm(), 0.0);
+  EXPECT_LT(q.col(node + 8).norm(), 0.5 * q.col(node).norm());
+  // GF 20 mN, the same regions: mid-span within the Hybrid issue's 10%.
+  LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, ovalised(), fixedRegions(2e-3), IntegratorDef{});
+  applyGlobalLoad(body.externalForces(), 0.02);
+  body.solveStatic(1e-11);
+  EXPECT_NEAR(midSpan(body.positions()) / midSpan(surfaceUnderGlobalLoad(0.02)), 1.0, 0.10);
+}
+
+// Fast implicit steps the ovalised body to its own static solution (LF 50 mN,
+// 2 mm regions), and a body without ovalisation keeps zero amplitudes.
+TEST(LocalizedBody, OvalisedBodySettlesUnderFastImplicit) {
+  const Vessel& v = vessel();
+  const int vertex = ovalisationFit().load_vertex;
+  const Points3 normals = vertexNormals(v.mesh.vertices, v.mesh.triangles);
+  const Vec3 force = -0.05 * normals.col(vertex);
+  LocalizedBody stat(v.mesh, v.surface, LocalizedKind::kHybrid, ovalised(), fixedRegions(2e-3), IntegratorDef{});
+  stat.externalForces().col(vertex) = force;
+  stat.solveStatic(1e-11);
+  const double target = (stat.positions().col(vertex) - v.surface.rest_positions.col(vertex)).dot(force.normalized());
+  LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, ovalised(), fixedRegions(2e-3), fastImplicit());
+  body.externalForces().col(vertex) = force;
+  double d = 0.0;
+  for (int f = 0; f < 60; ++f) {
+    ASSERT_TRUE(body.step(1e-3).stable) << "frame " << f;
+    d = (body.positions().col(vertex) - v.surface.rest_positions.col(vertex)).dot(force.normalized());
+  }
+  EXPECT_NEAR(d / target, 1.0, 0.01);
+  EXPECT_GT(body.ovalisation().norm(), 0.0);
+  LocalizedBody rigid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, fixedRegions(2e-3), fastImplicit());
+  rigid.externalForces().col(vertex) = force;
+  for (int f = 0; f < 5; ++f) rigid.step(1e-3);
+  EXPECT_EQ(rigid.ovalisation().norm(), 0.0);
+}
+
+TEST(LocalizedBody, OvalisationInputIsChecked) {
+  const Vessel& v = vessel();
+  auto where = [&](double stiffness, double coupling) {
+    CenterlineDef d = calibration().fitted;
+    d.ovalisation_stiffness = stiffness;
+    d.ovalisation_coupling = coupling;
+    try {
+      LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, d, LocalizationDef{}, IntegratorDef{});
+    } catch (const InputError& e) {
+      return e.where();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(where(-1.0, 0.0), "centerline.ovalisation_stiffness");
+  EXPECT_EQ(where(std::nan(""), 0.0), "centerline.ovalisation_stiffness");
+  EXPECT_EQ(where(1.0, -2.0), "centerline.ovalisation_stiffness");
+  EXPECT_EQ(where(0.0, 5.0), "centerline.ovalisation_coupling");
+  EXPECT_EQ(where(10.0, 100.0), "accepted");
+  EXPECT_THROW(fitOvalisation(v.mesh, v.surface, 0, 0.0), InputError);
+}
+
 }  // namespace
 }  // namespace sutura::tissue

@@ -1,6 +1,7 @@
 #include <sutura/tissue/detail/system_matrix.hpp>
 #include <sutura/tissue/integrator.hpp>
 #include <sutura/tissue/mass_spring.hpp>
+#include <sutura/tissue/surface_tension.hpp>
 
 #include <gtest/gtest.h>
 
@@ -401,7 +402,7 @@ TEST(SectionSpring, ForcesAreTheEnergyGradientAndBalance) {
     Points3 vel = Points3::Zero(3, 4);
     for (int i = 0; i < 3; ++i) vel.col(i) = Vec3(d(rng), d(rng), d(rng)) * 1e3;
     computeForces(m, m.rest_positions, vel, f_ext, f);
-    const std::array<Mat3, 3> J = m.sections.jacobian(0);
+    const auto J = m.sections.jacobian(0);
     const Vec3 rate = J[0] * vel.col(0) + J[1] * vel.col(1) + J[2] * vel.col(2);
     for (int i = 0; i < 3; ++i) EXPECT_LT((f.col(i) + 0.02 * J[i].transpose() * rate).norm(), 1e-15);
   }
@@ -460,6 +461,107 @@ TEST(SectionSpring, ValidateNamesTheBadSpring) {
   m = sectionSpring(100.0, 0.0);
   m.sections.damping.pop_back();
   expectBad(m, "section springs");
+}
+
+// The same spring with its cross-section's mode nodes: nodes 3 and 4 carry
+// mode coordinates (amplitudes, m), P maps them to the wall point's
+// displacement. Node 5 is a spare.
+MassSpringModel modalSectionSpring(double k, double c, Mat3* shape = nullptr) {
+  MassSpringModel model = sectionSpring(k, c);
+  model.sections = SectionSpringSet{};
+  model.mass = {1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6};
+  model.drag.assign(6, 0.0);
+  model.pinned.assign(6, 0);
+  model.rest_positions.conservativeResize(3, 6);
+  model.rest_positions.col(3).setZero();  // amplitudes at rest
+  model.rest_positions.col(4).setZero();
+  model.rest_positions.col(5) = Vec3(1e-3, 1e-3, 1e-3);
+  const Vec3 t = Vec3::UnitZ(), o(0, 3e-3, 0);
+  Mat3 P;
+  P << 0.2, -0.5, 0.0, 1.0, 0.3, 0.0, 0.0, 0.1, 0.0;
+  if (shape) *shape = P;
+  model.sections.add({0, 1, 2}, 0.3, o, SectionSpringSet::sectionCoupling(t, o, 1e-3), k, c, {3, 4}, P);
+  return model;
+}
+
+// With modes the stretch is the plain one minus P times the blended amplitudes,
+// forces are still minus the energy's gradient on all five nodes, the spare gets
+// nothing, and the system matrix holds exactly the triplets' blocks.
+TEST(SectionSpring, ModeNodesDeformTheSection) {
+  Mat3 P;
+  const MassSpringModel m = modalSectionSpring(250.0, 0.02, &P);
+  ASSERT_NO_THROW(validate(m));
+  const SectionSpringSet& ss = m.sections;
+  EXPECT_TRUE(ss.hasModes(0));
+  EXPECT_EQ(ss.nodeCount(0), 5);
+  // Amplitudes a at node 3, b at node 4: the anchor moves by P (0.7 a + 0.3 b),
+  // so a wall point moved by that much is slack again.
+  Points3 x = m.rest_positions;
+  const Vec3 a(1e-4, -2e-4, 0.0), b(-3e-4, 1e-4, 0.0);
+  x.col(3) = a;
+  x.col(4) = b;
+  const Vec3 shift = P * (0.7 * a + 0.3 * b);
+  EXPECT_LT((ss.stretch(0, x) + shift).norm(), 1e-18);
+  x.col(0) += shift;
+  EXPECT_LT(ss.stretch(0, x).norm(), 1e-18);
+
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> d(-1e-4, 1e-4);
+  for (int trial = 0; trial < 10; ++trial) {
+    Points3 y = m.rest_positions, v = Points3::Zero(3, 6), f, f_ext = Points3::Zero(3, 6);
+    for (int i = 0; i < 5; ++i) y.col(i) += Vec3(d(rng), d(rng), d(rng));
+    computeForces(m, y, v, f_ext, f);
+    EXPECT_EQ(f.col(5).norm(), 0.0);
+    const double eps = 1e-9;
+    for (int i = 0; i < 5; ++i) {
+      for (int c = 0; c < 3; ++c) {
+        Points3 plus = y, minus = y;
+        plus(c, i) += eps;
+        minus(c, i) -= eps;
+        const double fd = -(elasticEnergy(m, plus) - elasticEnergy(m, minus)) / (2 * eps);
+        EXPECT_NEAR(f(c, i), fd, 1e-6 * f.norm()) << "node " << i << " axis " << c;
+      }
+    }
+  }
+  MassSpringModel with_spring = m;
+  with_spring.springs.add(1, 2, 1e3, 1e-3, 0.0);
+  detail::SystemMatrix system(with_spring);
+  system.assemble(with_spring, with_spring.rest_positions, 1.0, 0.5, 2.0);
+  std::vector<Eigen::Triplet<double>> t;
+  appendStiffness(with_spring, with_spring.rest_positions, 2.0, t);
+  appendDamping(with_spring, with_spring.rest_positions, 0.5, t);
+  for (int i = 0; i < with_spring.nodeCount(); ++i)
+    for (int r = 0; r < 3; ++r) t.emplace_back(3 * i + r, 3 * i + r, with_spring.mass[i]);
+  Eigen::SparseMatrix<double> A(3 * with_spring.nodeCount(), 3 * with_spring.nodeCount());
+  A.setFromTriplets(t.begin(), t.end());
+  const Eigen::MatrixXd dense(A);
+  EXPECT_GT((dense.block<3, 3>(0, 9).norm()), 0.0);  // the wall point couples to a mode node
+  EXPECT_LT((Eigen::MatrixXd(system.matrix()) - dense).norm(), 1e-12 * dense.norm());
+  // The tension readout sees the spring from a mode node too.
+  const std::vector<int> set = {3};
+  Points3 z = m.rest_positions;
+  z(0, 0) += 1e-5;
+  EXPECT_GT(surfaceTension(m, z, Points3::Zero(3, 6), set).force_W.norm(), 0.0);
+}
+
+TEST(SectionSpring, ValidateNamesABadModeNode) {
+  MassSpringModel m = modalSectionSpring(100.0, 0.0);
+  m.sections.nodes[0][4] = -1;  // one mode node without the other
+  EXPECT_THROW(validate(m), InputError);
+  m = modalSectionSpring(100.0, 0.0);
+  m.sections.nodes[0][3] = 6;
+  try {
+    validate(m);
+    FAIL() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "section spring 0");
+  }
+  m = modalSectionSpring(100.0, 0.0);
+  m.sections.mode_shape[0](1, 1) = std::nan("");
+  EXPECT_THROW(validate(m), InputError);
+  m = modalSectionSpring(100.0, 0.0);
+  m.sections.mode_shape.pop_back();
+  EXPECT_THROW(validate(m), InputError);
 }
 
 }  // namespace

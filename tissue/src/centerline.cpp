@@ -112,6 +112,22 @@ Vec3 rebuildPoint(const Points3& p, const std::vector<Eigen::Quaterniond>& frame
   return (1.0 - b.weight) * p.col(b.segment) + b.weight * p.col(b.segment + 1) + blendedFrame(frames, b) * b.rest_offset;
 }
 
+Mat3 ovalisationShape(const Vec3& axis, const Vec3& offset) {
+  const Vec3 t = axis.normalized();
+  const Vec3 radial = offset - offset.dot(t) * t;
+  Mat3 P = Mat3::Zero();
+  const double r = radial.norm();
+  if (!(r > 0.0)) return P;  // a point on the axis does not move with the section's shape
+  const Vec3 e1 = t.unitOrthogonal(), e2 = t.cross(e1);
+  const Vec3 er = radial / r, et = t.cross(er);
+  const double angle = std::atan2(radial.dot(e2), radial.dot(e1));
+  const double c2 = std::cos(2.0 * angle), s2 = std::sin(2.0 * angle);
+  // Inextensional: the hoop strain (u_r + du_t/dt) / r vanishes for both shapes.
+  P.col(0) = c2 * er - 0.5 * s2 * et;
+  P.col(1) = s2 * er + 0.5 * c2 * et;
+  return P;
+}
+
 SurfaceBinding bindToCenterline(const Centerline& line, const Vec3& p_rest) {
   const Vec3 origin = line.rest.col(0);
   const double s = (p_rest - origin).dot(line.axis) / line.spacing;

@@ -1,9 +1,12 @@
 #include <sutura/tissue/localized_body.hpp>
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <numeric>
 #include <queue>
 
@@ -71,6 +74,7 @@ struct RegionSystem {
   std::vector<int> sub_vertex;  // sub node -> surface vertex (A then B), -1 for centerline
   std::vector<int> sub_of;      // surface vertex -> sub node, -1 when not in the solve
   int region_count = 0, boundary_count = 0, centerline_offset = 0;
+  int mode_offset = -1;  // hybrid with ovalisation: the first mode node (one per centerline node), else -1
   std::vector<std::pair<int, int>> radial;  // (linear spring index, surface vertex)
   std::vector<ContactSpring> sub_springs;   // this step's contact springs on sub-system nodes
 };
@@ -102,6 +106,11 @@ struct LocalizedBody::Impl {
 
   Points3 X, V, F;    // full surface state
   Points3 P, PV;      // centerline nodes (with ghosts)
+  // Ovalisation amplitudes per centerline node (a, b, 0) and their rates, and
+  // each surface vertex's shape (ovalisationShape of its rest offset).
+  bool modes = false;
+  Points3 Q, QV;
+  std::vector<Mat3> mode_shape;
   std::vector<Eigen::Quaterniond> frames;
 
   // The system stepping, and the one a region change prepares while it steps.
@@ -127,7 +136,11 @@ struct LocalizedBody::Impl {
   // centerline blends 57 frames instead of one per vertex.
   std::vector<int> binding_group;                  // per surface vertex
   std::vector<int> group_vertex;                   // per group: one vertex bound that way
-  std::vector<Eigen::Quaterniond> group_frame;     // per group, refreshed in scatter()
+  // Per group, refreshed in scatter(): the blended frame as a matrix (one
+  // matrix product per vertex instead of a quaternion rotation), the blended
+  // centerline point and velocity, and the blended ovalisation amplitudes and rates.
+  std::vector<Mat3> group_rotation;
+  Points3 group_point, group_velocity, group_amplitude, group_rate;
   int frames_since_check = 0;
   RegionReport report;
   bool dirty = false;  // the system stepping is stale (a cut, a new hold, a prestretch): rebuild before the solve
@@ -173,6 +186,14 @@ struct LocalizedBody::Impl {
       if (pieces > 1) cutCenterline(line, piece, pieces, surface.rest_positions, surface.mass);
       P = line.rest;
       PV = Points3::Zero(3, line.nodeCount());
+      if (!(cdef.ovalisation_stiffness >= 0) || !std::isfinite(cdef.ovalisation_stiffness) ||
+          !(cdef.ovalisation_coupling >= 0) || !std::isfinite(cdef.ovalisation_coupling))
+        throw InputError("centerline.ovalisation_stiffness", "ovalisation stiffness and coupling must be finite and >= 0");
+      if (cdef.ovalisation_coupling > 0 && !(cdef.ovalisation_stiffness > 0))
+        throw InputError("centerline.ovalisation_coupling", "needs ovalisation_stiffness > 0 (the modes are off without it)");
+      modes = cdef.ovalisation_stiffness > 0;
+      Q = Points3::Zero(3, line.nodeCount());
+      QV = Points3::Zero(3, line.nodeCount());
       centerlineFrames(line, P, frames);
       groupBindings();
     }
@@ -213,12 +234,29 @@ struct LocalizedBody::Impl {
       if (k == 0 || key(order[k]) != key(order[k - 1])) group_vertex.push_back(order[k]);
       binding_group[order[k]] = static_cast<int>(group_vertex.size()) - 1;
     }
-    group_frame.resize(group_vertex.size());
+    group_rotation.resize(group_vertex.size());
+    const auto groups = static_cast<Eigen::Index>(group_vertex.size());
+    group_point.resize(3, groups);
+    group_velocity.resize(3, groups);
+    group_amplitude.resize(3, groups);
+    group_rate.resize(3, groups);
+    mode_shape.resize(surface.nodeCount());
+    for (int v = 0; v < surface.nodeCount(); ++v) mode_shape[v] = ovalisationShape(line.axis, line.binding[v].rest_offset);
+  }
+
+  // The ovalisation displacement of vertex v in its section's rest frame.
+  Vec3 ovalised(int v, const Points3& amplitudes) const {
+    if (!modes) return Vec3::Zero();
+    const SurfaceBinding& b = line.binding[v];
+    return mode_shape[v] * ((1.0 - b.weight) * amplitudes.col(b.segment) + b.weight * amplitudes.col(b.segment + 1));
   }
 
   Vec3 unsimulated(int v) const {
     if (kind == LocalizedKind::kLR) return anchor.col(v);
-    return rebuildPoint(P, frames, line.binding[v]);
+    if (!modes) return rebuildPoint(P, frames, line.binding[v]);
+    const SurfaceBinding& b = line.binding[v];
+    return (1.0 - b.weight) * P.col(b.segment) + b.weight * P.col(b.segment + 1) +
+           blendedFrame(frames, b) * (b.rest_offset + ovalised(v, Q));
   }
 
   std::vector<int> currentLoads() const {
@@ -329,7 +367,8 @@ struct LocalizedBody::Impl {
     sys.centerline_offset = static_cast<int>(sys.sub_vertex.size());
     for (int v : sys.sub_vertex) sys.in_sub[v] = 1;
     const int nc = hybrid ? line.nodeCount() : 0;
-    const int total = sys.centerline_offset + nc;
+    sys.mode_offset = hybrid && modes ? sys.centerline_offset + nc : -1;
+    const int total = sys.centerline_offset + nc + (sys.mode_offset >= 0 ? nc : 0);
 
     sys.sub = MassSpringModel{};
     sys.sub.mass.assign(total, 0.0);
@@ -373,6 +412,13 @@ struct LocalizedBody::Impl {
         sys.sub.mass[o + bind.segment + 1] += bind.weight * surface.mass[v];
         sys.sub.drag[o + bind.segment] += (1.0 - bind.weight) * surface.drag[v];
         sys.sub.drag[o + bind.segment + 1] += bind.weight * surface.drag[v];
+        if (sys.mode_offset >= 0) {
+          // The ring's ovalisation inertia: a vertex moves |P a| per unit of
+          // amplitude, on average over both shapes 0.625 of it squared.
+          const double modal = 0.5 * (mode_shape[v].col(0).squaredNorm() + mode_shape[v].col(1).squaredNorm()) * surface.mass[v];
+          sys.sub.mass[sys.mode_offset + bind.segment] += (1.0 - bind.weight) * modal;
+          sys.sub.mass[sys.mode_offset + bind.segment + 1] += bind.weight * modal;
+        }
       }
       // The centerline stands for the part of the wall that is not simulated:
       // where a region covers a fraction u of the wall bound to a node, the
@@ -408,6 +454,35 @@ struct LocalizedBody::Impl {
       if (line.ghost_end >= 0 && !line.segmentCut(last - 1)) addBend(last - 1, last, line.ghost_end);
       for (int c = 0; c <= last; ++c)
         if ((c == 0 || line.segmentCut(c - 1)) && (c == last || line.segmentCut(c)) && last > 0) sys.sub.pinned[o + c] = 1;
+      if (sys.mode_offset >= 0) {
+        // Ovalisation: amplitude nodes with the unsimulated ring's modal mass
+        // (massless ones kept a period-2 oscillation under fast implicit at GF
+        // 500 mN that shifted its steady state by 1%), held where their
+        // centerline node is. Like the
+        // centerline, a node keeps the share of the stiffness that stands for
+        // the wall no region simulates, with a 1% floor so that a ring a
+        // region covers whole still has a defined amplitude.
+        const int mo = sys.mode_offset;
+        for (int c = 0; c < nc; ++c) {
+          sys.sub.pinned[mo + c] = sys.sub.pinned[o + c];
+          sys.sub.rest_positions.col(mo + c).setZero();
+        }
+        auto share = [&](int c) { return std::max(0.01, uncovered(c)); };
+        for (int c = 0; c <= last; ++c) {
+          if (sys.sub.pinned[mo + c]) continue;
+          const double k = cdef.ovalisation_stiffness * share(c);
+          sys.sub.linear.add({mo + c, -1, -1}, {1.0, 0.0, 0.0}, Vec3::Zero(), k, beta * k);
+        }
+        if (cdef.ovalisation_coupling > 0) {
+          // Neighbouring rings resist a difference in shape (the wall's shear
+          // between them); no coupling spans a cut.
+          for (int c = 0; c < last; ++c) {
+            if (line.segmentCut(c)) continue;
+            const double k = cdef.ovalisation_coupling * 0.5 * (share(c) + share(c + 1));
+            sys.sub.linear.add({mo + c, mo + c + 1, -1}, {1.0, -1.0, 0.0}, Vec3::Zero(), k, beta * k);
+          }
+        }
+      }
       // Region points: weak radial springs to their centerline point (world-frame
       // offsets). Boundary layer: stiff section springs, whose anchor turns with
       // the segment's cross-section. A world-frame tether there held the section
@@ -430,16 +505,25 @@ struct LocalizedBody::Impl {
           int a = bind.segment;
           double w = bind.weight;
           Mat3 S = SectionSpringSet::sectionCoupling(line.axis, bind.rest_offset, line.spacing);
+          bool whole = true;  // the segment holds the section (not cut on both sides)
           if (line.segmentCut(a)) {
             if (w == 0.0 && a > 0 && !line.segmentCut(a - 1)) {
               a -= 1;
               w = 1.0;
             } else {
               S.setZero();
+              whole = false;
             }
           }
-          sys.sub.sections.add({k, o + a, o + a + 1}, w, bind.rest_offset, S, boundary_stiffness,
-                               beta * boundary_stiffness);
+          if (sys.mode_offset >= 0 && whole) {
+            // Tied to the ovalised section: the boundary layer passes the
+            // region's load into the ring's shape as well as its position.
+            sys.sub.sections.add({k, o + a, o + a + 1}, w, bind.rest_offset, S, boundary_stiffness,
+                                 beta * boundary_stiffness, {sys.mode_offset + a, sys.mode_offset + a + 1}, mode_shape[v]);
+          } else {
+            sys.sub.sections.add({k, o + a, o + a + 1}, w, bind.rest_offset, S, boundary_stiffness,
+                                 beta * boundary_stiffness);
+          }
         }
       }
     }
@@ -515,6 +599,12 @@ struct LocalizedBody::Impl {
         sys.sub_state.x.col(sys.centerline_offset + c) = P.col(c);
         sys.sub_state.v.col(sys.centerline_offset + c) = PV.col(c);
       }
+      if (sys.mode_offset >= 0) {
+        for (int c = 0; c < line.nodeCount(); ++c) {
+          sys.sub_state.x.col(sys.mode_offset + c) = Q.col(c);
+          sys.sub_state.v.col(sys.mode_offset + c) = QV.col(c);
+        }
+      }
       // Radial springs and boundary tethers keep their rest offsets (world
       // frame). Rotating them with the centerline frames, frozen per step, is
       // not derived from an energy: measured, it settled the GF case on a fixed
@@ -527,6 +617,10 @@ struct LocalizedBody::Impl {
     }
     sys.sub_state.f_ext.setZero();
     for (int k = 0; k < sys.region_count; ++k) sys.sub_state.f_ext.col(k) = F.col(sys.sub_vertex[k]);
+    // Amplitudes are not positions: gravity on their modal mass is taken back out.
+    if (sys.mode_offset >= 0)
+      for (int c = 0; c < line.nodeCount(); ++c)
+        sys.sub_state.f_ext.col(sys.mode_offset + c) = -sys.sub.mass[sys.mode_offset + c] * sys.sub.gravity;
     if (hybrid) {
       // A load on a non-simulated point (only between a load's arrival and the
       // next rebuild) goes straight to its centerline point.
@@ -550,15 +644,38 @@ struct LocalizedBody::Impl {
       P.col(c) = active.sub_state.x.col(active.centerline_offset + c);
       PV.col(c) = active.sub_state.v.col(active.centerline_offset + c);
     }
+    if (active.mode_offset >= 0) {
+      for (int c = 0; c < line.nodeCount(); ++c) {
+        Q.col(c) = active.sub_state.x.col(active.mode_offset + c);
+        QV.col(c) = active.sub_state.v.col(active.mode_offset + c);
+      }
+    }
     centerlineFrames(line, P, frames);
-    for (std::size_t g = 0; g < group_vertex.size(); ++g) group_frame[g] = blendedFrame(frames, line.binding[group_vertex[g]]);
+    for (std::size_t g = 0; g < group_vertex.size(); ++g) {
+      const SurfaceBinding& bind = line.binding[group_vertex[g]];
+      const auto k = static_cast<Eigen::Index>(g);
+      group_rotation[g] = blendedFrame(frames, bind).toRotationMatrix();
+      group_point.col(k) = (1.0 - bind.weight) * P.col(bind.segment) + bind.weight * P.col(bind.segment + 1);
+      group_velocity.col(k) = (1.0 - bind.weight) * PV.col(bind.segment) + bind.weight * PV.col(bind.segment + 1);
+      if (modes) {
+        group_amplitude.col(k) = (1.0 - bind.weight) * Q.col(bind.segment) + bind.weight * Q.col(bind.segment + 1);
+        group_rate.col(k) = (1.0 - bind.weight) * QV.col(bind.segment) + bind.weight * QV.col(bind.segment + 1);
+      }
+    }
     for (int v = 0; v < X.cols(); ++v) {
       if (active.in_sub[v] || surface.pinned[v]) continue;
-      const SurfaceBinding& bind = line.binding[v];
-      // rebuildPoint's expression, with the group's frame.
-      X.col(v) = (1.0 - bind.weight) * P.col(bind.segment) + bind.weight * P.col(bind.segment + 1) +
-                 group_frame[binding_group[v]] * bind.rest_offset;
-      V.col(v) = (1.0 - bind.weight) * PV.col(bind.segment) + bind.weight * PV.col(bind.segment + 1);
+      // rebuildPoint's expression, with the group's frame (plus the ovalisation).
+      const int g = binding_group[v];
+      const Mat3& R = group_rotation[g];
+      if (modes) {
+        const Mat3& shape = mode_shape[v];
+        const double a = group_amplitude(0, g), b = group_amplitude(1, g);
+        X.col(v) = group_point.col(g) + R * (line.binding[v].rest_offset + a * shape.col(0) + b * shape.col(1));
+        V.col(v) = group_velocity.col(g) + R * (group_rate(0, g) * shape.col(0) + group_rate(1, g) * shape.col(1));
+      } else {
+        X.col(v) = group_point.col(g) + R * line.binding[v].rest_offset;
+        V.col(v) = group_velocity.col(g);
+      }
     }
   }
 
@@ -788,7 +905,9 @@ struct LocalizedBody::Impl {
       }
       SurfaceBinding& b = line.binding[v];
       const Vec3 on_line = (1.0 - b.weight) * P.col(b.segment) + b.weight * P.col(b.segment + 1);
-      b.rest_offset = blendedFrame(frames, b).conjugate() * (X.col(v) - on_line);
+      // The section's present ovalisation is taken out: the rebuild adds it back.
+      b.rest_offset = blendedFrame(frames, b).conjugate() * (X.col(v) - on_line) - ovalised(v, Q);
+      if (modes) mode_shape[v] = ovalisationShape(line.axis, b.rest_offset);
     }
     reshaping.clear();
     probe_vertices.clear();
@@ -890,6 +1009,7 @@ const Points3& LocalizedBody::positions() const { return impl_->X; }
 const Points3& LocalizedBody::velocities() const { return impl_->V; }
 Points3& LocalizedBody::externalForces() { return impl_->F; }
 const Points3& LocalizedBody::centerlinePositions() const { return impl_->P; }
+const Points3& LocalizedBody::ovalisation() const { return impl_->Q; }
 const std::vector<int>& LocalizedBody::regionVertices() const { return impl_->active.region; }
 const std::vector<int>& LocalizedBody::heldVertices() const { return impl_->held; }
 
@@ -1031,6 +1151,7 @@ double LocalizedBody::solveStatic(double tolerance) {
   }
   b.V.setZero();
   if (b.kind == LocalizedKind::kHybrid) b.PV.setZero();
+  if (b.modes) b.QV.setZero();
   return residual;
 }
 
@@ -1110,6 +1231,21 @@ MassSpringModel centerlineOnly(const Centerline& line, double k_stretch, double 
   return m;
 }
 
+// The indentation target's vertex: on the mid-span ring, furthest along the
+// axis's first orthogonal; and its inward normal.
+std::pair<int, Vec3> indentationProbe(const TriangleMesh& mesh, const MassSpringModel& surface, const Centerline& line) {
+  const int mid = (line.real_count - 1) / 2;
+  const Vec3 lateral = line.axis.unitOrthogonal();
+  const std::vector<int> ring = verticesNearPlane(surface, line.axis, line.rest.col(mid).dot(line.axis));
+  if (ring.empty()) throw InputError("calibration", "no free vertex near the mid-span plane");
+  const Points3 normals = vertexNormals(mesh.vertices, mesh.triangles);
+  int probe = ring.front();
+  for (int v : ring) {
+    if (surface.rest_positions.col(v).dot(lateral) > surface.rest_positions.col(probe).dot(lateral)) probe = v;
+  }
+  return {probe, Vec3(-normals.col(probe))};
+}
+
 }  // namespace
 
 CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSpringModel& clamped_surface,
@@ -1173,12 +1309,7 @@ CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSp
   }
 
   // 3. Indentation: a point load at mid-span along the inward normal.
-  const Points3 normals = vertexNormals(mesh.vertices, mesh.triangles);
-  int probe = ring.front();
-  for (int v : ring) {
-    if (clamped_surface.rest_positions.col(v).dot(lateral) > clamped_surface.rest_positions.col(probe).dot(lateral)) probe = v;
-  }
-  const Vec3 inward = -normals.col(probe);
+  const auto [probe, inward] = indentationProbe(mesh, clamped_surface, line);
   {
     MassSpringState st = makeState(clamped_surface);
     st.f_ext.col(probe) = load * inward;
@@ -1219,6 +1350,111 @@ CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSp
     for (int v : ring) deflection -= (body.positions().col(v) - clamped_surface.rest_positions.col(v)).dot(lateral) / ring.size();
     out.bending_residual = deflection / out.full_bending - 1.0;
   }
+  return out;
+}
+
+OvalisationFit fitOvalisation(const TriangleMesh& mesh, const MassSpringModel& clamped_surface, int node_count,
+                              double load) {
+  if (!(load > 0) || !std::isfinite(load)) throw InputError("fitOvalisation.load", "must be finite and > 0");
+  const Centerline line = buildCenterline(mesh, clamped_surface.pinned, node_count);
+  const int nc = line.real_count;
+  const auto [probe, inward] = indentationProbe(mesh, clamped_surface, line);
+  MassSpringState st = makeState(clamped_surface);
+  st.f_ext.col(probe) = load * inward;
+  tissue::solveStatic(clamped_surface, st, 1e-11);
+
+  OvalisationFit out;
+  out.load_vertex = probe;
+  const SurfaceBinding& pb = line.binding[probe];
+  out.load_node = pb.weight < 0.5 ? pb.segment : pb.segment + 1;
+  // The surface's amplitudes, node by node.
+  std::vector<std::vector<int>> bound(nc);
+  for (int v = 0; v < clamped_surface.nodeCount(); ++v) {
+    if (clamped_surface.pinned[v]) continue;
+    const SurfaceBinding& b = line.binding[v];
+    bound[b.weight < 0.5 ? b.segment : b.segment + 1].push_back(v);
+  }
+  out.surface_amplitude.assign(nc, 0.0);
+  for (int c = 0; c < nc; ++c) {
+    if (bound[c].size() < 3) continue;
+    Vec3 mean = Vec3::Zero();
+    for (int v : bound[c]) mean += st.x.col(v) - clamped_surface.rest_positions.col(v);
+    mean /= static_cast<double>(bound[c].size());
+    Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+    for (int v : bound[c]) {
+      const Eigen::Matrix<double, 3, 2> shape = ovalisationShape(line.axis, line.binding[v].rest_offset).leftCols<2>();
+      A += shape.transpose() * shape;
+      rhs += shape.transpose() * (st.x.col(v) - clamped_surface.rest_positions.col(v) - mean);
+    }
+    if (A.determinant() > 0) out.surface_amplitude[c] = A.ldlt().solve(rhs).norm();
+  }
+
+  // The chain: (k_o I + k_s L) a = g on the free nodes (tridiagonal, two right-hand sides).
+  const Vec3 g = ovalisationShape(line.axis, pb.rest_offset).transpose() * (load * inward);
+  std::vector<std::uint8_t> held(nc, 0);
+  for (int c = 0; c < nc; ++c) held[c] = line.pinned[c];
+  auto chain = [&](double ko, double ks, std::vector<double>& amplitude) {
+    std::vector<double> diag(nc), upper(nc, 0.0);
+    std::vector<Eigen::Vector2d> rhs(nc, Eigen::Vector2d::Zero());
+    rhs[pb.segment] += (1.0 - pb.weight) * g.head<2>();
+    rhs[pb.segment + 1] += pb.weight * g.head<2>();
+    for (int c = 0; c < nc; ++c) diag[c] = ko + ks * ((c > 0) + (c + 1 < nc));
+    for (int c = 0; c + 1 < nc; ++c) upper[c] = -ks;
+    for (int c = 0; c < nc; ++c) {
+      if (!held[c]) continue;  // a held node: a = 0, its couplings move to nothing
+      diag[c] = 1.0;
+      rhs[c].setZero();
+      if (c > 0) upper[c - 1] = 0.0;
+      if (c + 1 < nc) upper[c] = 0.0;
+    }
+    // Thomas algorithm (the matrix is symmetric: lower = upper).
+    std::vector<double> d = diag;
+    std::vector<Eigen::Vector2d> y = rhs;
+    for (int c = 1; c < nc; ++c) {
+      const double m = upper[c - 1] / d[c - 1];
+      d[c] -= m * upper[c - 1];
+      y[c] -= m * y[c - 1];
+    }
+    std::vector<Eigen::Vector2d> a(nc);
+    a[nc - 1] = y[nc - 1] / d[nc - 1];
+    for (int c = nc - 2; c >= 0; --c) a[c] = (y[c] - upper[c] * a[c + 1]) / d[c];
+    amplitude.resize(nc);
+    for (int c = 0; c < nc; ++c) amplitude[c] = a[c].norm();
+  };
+  const double peak = out.surface_amplitude[out.load_node];
+  if (!(peak > 0)) throw InputError("fitOvalisation", "the surface shows no ovalisation at the loaded node");
+  std::vector<int> fitted;
+  for (int c = 0; c < nc; ++c)
+    if (c != out.load_node && out.surface_amplitude[c] >= 0.03 * peak) fitted.push_back(c);
+  if (fitted.size() < 2) throw InputError("fitOvalisation", "fewer than two nodes show the ovalisation");
+  std::vector<double> trial;
+  auto cost = [&](double log_ko, double log_ks) {
+    chain(std::exp(log_ko), std::exp(log_ks), trial);
+    double e = 0.0;
+    for (int c : fitted) e += std::pow(std::log(trial[c] / out.surface_amplitude[c]), 2);
+    return e;
+  };
+  // Scales from the load and the surface's peak amplitude: a single node
+  // holding the whole load would need k = F / a.
+  const double k0 = std::log(load / peak);
+  double best_o = k0, best_s = k0, best = std::numeric_limits<double>::infinity();
+  for (const auto& [span, step] : {std::pair{9.0, 0.1}, std::pair{0.15, 0.01}, std::pair{0.015, 0.001}}) {
+    const double o0 = best_o, s0 = best_s;
+    for (double lo = o0 - span; lo <= o0 + span + 1e-12; lo += step)
+      for (double ls = s0 - span; ls <= s0 + span + 1e-12; ls += step) {
+        const double c = cost(lo, ls);
+        if (c < best) {
+          best = c;
+          best_o = lo;
+          best_s = ls;
+        }
+      }
+  }
+  out.stiffness = std::exp(best_o);
+  out.coupling = std::exp(best_s);
+  out.residual = std::sqrt(best / static_cast<double>(fitted.size()));
+  chain(out.stiffness, out.coupling, out.chain_amplitude);
   return out;
 }
 

@@ -66,12 +66,17 @@ void validate(const MassSpringModel& model) {
   const SectionSpringSet& ss = model.sections;
   const std::size_t sections = ss.nodes.size();
   if (ss.weight.size() != sections || ss.offset.size() != sections || ss.coupling.size() != sections ||
-      ss.stiffness.size() != sections || ss.damping.size() != sections)
+      ss.mode_shape.size() != sections || ss.stiffness.size() != sections || ss.damping.size() != sections)
     throw InputError("section springs", "every array must have one entry per section spring");
   for (int e = 0; e < ss.size(); ++e) {
-    for (int k : ss.nodes[e]) {
+    for (int q = 0; q < 3; ++q) {
+      const int k = ss.nodes[e][q];
       if (k < 0 || k >= n) throw InputError(name("section spring", e), "node index out of range");
     }
+    const int ma = ss.nodes[e][3], mb = ss.nodes[e][4];
+    if ((ma < 0) != (mb < 0) || ma < -1 || mb < -1 || ma >= n || mb >= n)
+      throw InputError(name("section spring", e), "mode nodes must both be in range, or both -1");
+    if (!ss.mode_shape[e].allFinite()) throw InputError(name("section spring", e), "non-finite mode shape");
     if (!std::isfinite(ss.stiffness[e]) || ss.stiffness[e] < 0) throw InputError(name("section spring", e), "stiffness must be finite and >= 0");
     if (!std::isfinite(ss.damping[e]) || ss.damping[e] < 0) throw InputError(name("section spring", e), "damping must be finite and >= 0");
     if (!(ss.weight[e] >= 0.0 && ss.weight[e] <= 1.0)) throw InputError(name("section spring", e), "weight must be in [0, 1]");
@@ -430,8 +435,8 @@ void computeForces(const MassSpringModel& model, const Points3& x, const Points3
   const SectionSpringSet& ss = model.sections;
   for (int e = 0, m = ss.size(); e < m; ++e) {
     const Vec3 g_e = ss.stiffness[e] * ss.stretch(e, x) + ss.damping[e] * ss.combine(e, v);
-    const std::array<Mat3, 3> J = ss.jacobian(e);
-    for (int k = 0; k < 3; ++k) f.col(ss.nodes[e][k]) -= J[k].transpose() * g_e;
+    const auto J = ss.jacobian(e);
+    for (int k = 0, q = ss.nodeCount(e); k < q; ++k) f.col(ss.nodes[e][k]) -= J[k].transpose() * g_e;
   }
   const SupportSet& sup = model.supports;
   for (int e = 0, m = sup.size(); e < m; ++e) {
@@ -543,9 +548,10 @@ void appendSectionOuter(const MassSpringModel& model, double scale, Coefficient 
   for (int e = 0; e < ss.size(); ++e) {
     const double c = scale * coefficient(e);
     if (c == 0.0) continue;
-    const std::array<Mat3, 3> J = ss.jacobian(e);
-    for (int p = 0; p < 3; ++p) {
-      for (int q = 0; q < 3; ++q) appendBlock(out, ss.nodes[e][p], ss.nodes[e][q], c * J[p].transpose() * J[q]);
+    const auto J = ss.jacobian(e);
+    const int used = ss.nodeCount(e);
+    for (int p = 0; p < used; ++p) {
+      for (int q = 0; q < used; ++q) appendBlock(out, ss.nodes[e][p], ss.nodes[e][q], c * J[p].transpose() * J[q]);
     }
   }
 }

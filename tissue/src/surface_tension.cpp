@@ -65,11 +65,14 @@ SurfaceTension surfaceTension(const MassSpringModel& model, const Points3& x, co
   const SectionSpringSet& ss = model.sections;
   for (int e = 0; e < ss.size(); ++e) {
     const auto& nd = ss.nodes[e];
-    if (!in[nd[0]] && !in[nd[1]] && !in[nd[2]]) continue;
+    const int used = ss.nodeCount(e);
+    bool any_in = false;
+    for (int k = 0; k < used; ++k) any_in = any_in || in[nd[k]];
+    if (!any_in) continue;
     Vec3 f = ss.stiffness[e] * ss.stretch(e, x);
     if (damped) f += ss.damping[e] * ss.combine(e, v);
-    const std::array<Mat3, 3> J = ss.jacobian(e);
-    for (int k = 0; k < 3; ++k)
+    const auto J = ss.jacobian(e);
+    for (int k = 0; k < used; ++k)
       if (in[nd[k]]) out.force_W -= J[k].transpose() * f;
   }
   out.magnitude = out.force_W.norm();

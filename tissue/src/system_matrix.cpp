@@ -31,7 +31,7 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
   // (element kind, element, which of its nodes): both the pattern and the
   // element slots below are read from them.
   enum : int { kSpring = 0, kHinge = 1, kLinear = 2, kSection = 3 };
-  auto code = [](int kind, int e, int q) { return (e << 4) | (kind << 2) | q; };
+  auto code = [](int kind, int e, int q) { return (e << 5) | (kind << 3) | q; };  // q < 8
   std::vector<int>& incident = rows_;
   count.assign(n + 1, 0);
   for (int e = 0; e < model.springs.size(); ++e) {
@@ -44,7 +44,8 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
     for (int q = 0; q < 3; ++q)
       if (nd[q] >= 0) ++count[nd[q] + 1];
   for (const auto& nd : model.sections.nodes)
-    for (int q = 0; q < 3; ++q) ++count[nd[q] + 1];
+    for (int q = 0; q < SectionSpringSet::kNodes; ++q)
+      if (nd[q] >= 0) ++count[nd[q] + 1];
   for (int b = 0; b < n; ++b) count[b + 1] += count[b];
   incident.resize(count[n]);
   {
@@ -60,7 +61,8 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
       for (int q = 0; q < 3; ++q)
         if (ls.nodes[e][q] >= 0) incident[fill[ls.nodes[e][q]]++] = code(kLinear, e, q);
     for (int e = 0; e < model.sections.size(); ++e)
-      for (int q = 0; q < 3; ++q) incident[fill[model.sections.nodes[e][q]]++] = code(kSection, e, q);
+      for (int q = 0; q < SectionSpringSet::kNodes; ++q)
+        if (model.sections.nodes[e][q] >= 0) incident[fill[model.sections.nodes[e][q]]++] = code(kSection, e, q);
   }
   // The extra pairs by column (both directions); only contact patterns have any.
   std::vector<int> extra_begin, extra_rows;
@@ -104,7 +106,7 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
         }
       };
       for (int k = count[b]; k < count[b + 1]; ++k) {
-        const int e = incident[k] >> 4, kind = (incident[k] >> 2) & 3;
+        const int e = incident[k] >> 5, kind = (incident[k] >> 3) & 3;
         if (kind == kSpring) {
           visit(model.springs.i[e]);
           visit(model.springs.j[e]);
@@ -113,7 +115,8 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
         } else if (kind == kLinear) {
           for (int p : ls.nodes[e]) visit(p);
         } else {
-          for (int p : model.sections.nodes[e]) visit(p);
+          for (int p : model.sections.nodes[e])
+            if (p >= 0) visit(p);
         }
       }
       if (!extra_.empty())
@@ -169,7 +172,7 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
     for (int k = neighbour_begin_[b]; k < neighbour_begin_[b + 1]; ++k) pos[neighbours_[k]] = base + 3 * (k - neighbour_begin_[b]);
     diagonal_[b] = pos[b];
     for (int k = count[b]; k < count[b + 1]; ++k) {
-      const int e = incident[k] >> 4, kind = (incident[k] >> 2) & 3, q = incident[k] & 3;
+      const int e = incident[k] >> 5, kind = (incident[k] >> 3) & 3, q = incident[k] & 7;
       if (kind == kSpring) {
         const int i = model.springs.i[e], j = model.springs.j[e];
         // {slot(i, i), slot(j, j), slot(i, j), slot(j, i)}: slot(r, c) is row r of column c.
@@ -189,7 +192,9 @@ void SystemMatrix::reset(const MassSpringModel& model, std::span<const std::pair
           if (nd[p] >= 0) linear_[e][3 * p + q] = pos[nd[p]];
       } else {
         const auto& nd = model.sections.nodes[e];
-        for (int p = 0; p < 3; ++p) section_[e][3 * p + q] = pos[nd[p]];
+        constexpr int m = SectionSpringSet::kNodes;
+        for (int p = 0; p < m; ++p)
+          if (nd[p] >= 0) section_[e][m * p + q] = pos[nd[p]];
       }
     }
     for (int k = neighbour_begin_[b]; k < neighbour_begin_[b + 1]; ++k) pos[neighbours_[k]] = -1;
@@ -306,12 +311,14 @@ void SystemMatrix::assembleLinear(const MassSpringModel& model, double damping_s
     const double c = stiffness_scale * ss.stiffness[e] + damping_scale * ss.damping[e];
     if (c == 0.0) continue;
     const auto& nd = ss.nodes[e];
-    const std::array<Mat3, 3> J = ss.jacobian(e);
-    for (int p = 0; p < 3; ++p) {
+    const auto J = ss.jacobian(e);
+    constexpr int m = SectionSpringSet::kNodes;
+    const int used = ss.nodeCount(e);
+    for (int p = 0; p < used; ++p) {
       if (pinned_[nd[p]]) continue;
-      for (int q = 0; q < 3; ++q) {
+      for (int q = 0; q < used; ++q) {
         if (pinned_[nd[q]]) continue;
-        add(section_[e][3 * p + q], nd[q], c * J[p].transpose() * J[q]);
+        add(section_[e][m * p + q], nd[q], c * J[p].transpose() * J[q]);
       }
     }
   }

@@ -18,7 +18,20 @@ struct CenterlineDef {
   double stretch_stiffness = 0.0;  // N/m per segment
   double bending_stiffness = 0.0;  // N/m on the second difference x_{c-1} - 2 x_c + x_{c+1}
   double radial_stiffness = 0.0;   // N/m per surface point, zero-length spring to its bound offset
+  // Ovalisation (docs/hybrid.md, "Ovalisation"): each node also carries the
+  // amplitudes (a, b) of its cross-section's inextensional n = 2 distortion,
+  // u_r = a cos 2t + b sin 2t, u_t = (b cos 2t - a sin 2t) / 2, which the wall
+  // outside the regions is rebuilt with and the regions' boundary layer is tied
+  // to. 0 (the default): no ovalisation, the cross-sections stay rigid.
+  double ovalisation_stiffness = 0.0;  // N/m per node on its amplitudes (the ring's resistance)
+  double ovalisation_coupling = 0.0;   // N/m per segment on the difference of its two nodes' amplitudes
 };
+
+// The n = 2 ovalisation's shape at a point with rest offset `offset` from the
+// axis `axis`: the 3x3 matrix P taking a node's amplitudes (a, b, 0) to the
+// point's displacement, in the rest frame (angle t measured from
+// axis.unitOrthogonal()). The third column is zero.
+Mat3 ovalisationShape(const Vec3& axis, const Vec3& offset);
 
 // A surface point bound to the centerline point at `weight` along segment
 // [segment, segment + 1], with its rest offset from that point in the rest

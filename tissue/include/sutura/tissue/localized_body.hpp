@@ -89,6 +89,9 @@ class LocalizedBody {
   const Points3& velocities() const;
   Points3& externalForces();
   const Points3& centerlinePositions() const;
+  // Hybrid: each centerline node's n = 2 ovalisation amplitudes (a, b, 0) in m,
+  // zero without ovalisation (CenterlineDef::ovalisation_stiffness = 0); LR: empty.
+  const Points3& ovalisation() const;
 
   // Mounts the body stretched (tissue/mesh.hpp): surface points, their
   // unsimulated shape and the centerline start at the stretched positions, pins
@@ -184,5 +187,26 @@ struct CenterlineCalibration {
 CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSpringModel& clamped_surface,
                                           const LocalizationDef& localization, int node_count = 0,
                                           double load = 1e-3);
+
+// The ovalisation's two stiffnesses (CenterlineDef::ovalisation_*), fitted to the
+// full surface model (docs/hybrid.md, "Ovalisation"): the model is loaded at the
+// calibration's indentation vertex (mid-span) along its inward normal; at every
+// centerline node the n = 2 amplitudes that best fit (least squares) the
+// displacement of the vertices bound mostly to it, less their mean, are its
+// amplitude. A chain of amplitude nodes (a stiffness per node, a coupling per
+// segment, the clamped ends held) loaded by the same load's share P^T F is
+// fitted to those amplitudes away from the loaded node (|c - c_load| >= 1,
+// wherever the surface's amplitude is at least 3% of the loaded node's), on
+// the logarithm, over a grid refined twice. The loaded node itself is left
+// out: there the surface's amplitude holds the local dent, which the regions
+// simulate. `residual` is the fit's root-mean-square log error.
+struct OvalisationFit {
+  double stiffness = 0.0, coupling = 0.0;  // N/m
+  double residual = 0.0;
+  int load_vertex = -1, load_node = -1;
+  std::vector<double> surface_amplitude, chain_amplitude;  // m, per real centerline node
+};
+OvalisationFit fitOvalisation(const TriangleMesh& mesh, const MassSpringModel& clamped_surface, int node_count = 0,
+                              double load = 1e-3);
 
 }  // namespace sutura::tissue

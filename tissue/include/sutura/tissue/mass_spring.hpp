@@ -70,7 +70,8 @@ struct LinearSpringSet {
 
 // Section springs: a node tied to a point carried by a centerline segment's
 // cross-section, E = 1/2 k |s|^2 with
-//   s = x_v - (1 - w) x_a - w x_b - o + S (x_b - x_a),   S = (t o^T - (t . o) I) / l,
+//   s = x_v - (1 - w) x_a - w x_b - o + S (x_b - x_a) - P ((1 - w) m_a + w m_b),
+//   S = (t o^T - (t . o) I) / l,
 // t the segment's rest direction (unit), l its rest length and o the node's
 // rest offset from its point on the segment. S d is minus the first-order turn
 // of o when the segment's vector d = x_b - x_a tilts (theta = t x d / l; plane
@@ -79,14 +80,20 @@ struct LinearSpringSet {
 // the moment of a lever of arm |o| (a transverse pair on a and b). A
 // world-frame tether (a LinearSpringSet entry with a = (1, -(1 - w), -w)) holds
 // the point at p + o unrotated instead: it resists every tilt of the section
-// and passes no moment. Linear in the positions, so its Jacobian blocks are
-// constant: J_v = I, J_a = -(1 - w) I - S, J_b = -w I + S. Exact to first order
-// in the segment's rotation.
+// and passes no moment. Optionally the cross-section also deforms: m_a and m_b
+// are the segment ends' cross-section mode nodes (their coordinates are mode
+// amplitudes, not positions) and P maps amplitudes to the point's displacement
+// (the hybrid's ovalisation, docs/hybrid.md); without them (mode nodes -1) the
+// term is absent. Linear in the positions, so its Jacobian blocks are
+// constant: J_v = I, J_a = -(1 - w) I - S, J_b = -w I + S, J_ma = -(1 - w) P,
+// J_mb = -w P. Exact to first order in the segment's rotation.
 struct SectionSpringSet {
-  std::vector<std::array<int, 3>> nodes;  // {v, a, b}
+  static constexpr int kNodes = 5;
+  std::vector<std::array<int, kNodes>> nodes;  // {v, a, b, m_a, m_b}; m_a = m_b = -1 without modes
   std::vector<double> weight;             // w in [0, 1]
   std::vector<Vec3> offset;               // o, m
   std::vector<Mat3> coupling;             // S, dimensionless
+  std::vector<Mat3> mode_shape;           // P, m per unit of a mode node's coordinates (zero without modes)
   std::vector<double> stiffness;          // N/m
   std::vector<double> damping;            // N s/m
 
@@ -96,24 +103,37 @@ struct SectionSpringSet {
     return (t * o.transpose() - t.dot(o) * Mat3::Identity()) / l;
   }
   void add(const std::array<int, 3>& n, double w, const Vec3& o, const Mat3& S, double k, double c) {
-    nodes.push_back(n);
+    add(n, w, o, S, k, c, {-1, -1}, Mat3::Zero());
+  }
+  // With the cross-section mode nodes {m_a, m_b} of the segment's ends and their shape P.
+  void add(const std::array<int, 3>& n, double w, const Vec3& o, const Mat3& S, double k, double c,
+           const std::array<int, 2>& modes, const Mat3& P) {
+    nodes.push_back({n[0], n[1], n[2], modes[0], modes[1]});
     weight.push_back(w);
     offset.push_back(o);
     coupling.push_back(S);
+    mode_shape.push_back(P);
     stiffness.push_back(k);
     damping.push_back(c);
   }
-  // The three Jacobian blocks d s / d x_{v, a, b}.
-  std::array<Mat3, 3> jacobian(int e) const {
+  bool hasModes(int e) const { return nodes[e][3] >= 0; }
+  // Nodes the spring uses: 5 with modes, else 3.
+  int nodeCount(int e) const { return hasModes(e) ? kNodes : 3; }
+  // The Jacobian blocks d s / d x_{v, a, b, m_a, m_b} (the last two zero without modes).
+  std::array<Mat3, kNodes> jacobian(int e) const {
     const Mat3& S = coupling[e];
-    return {Mat3::Identity(), -(1.0 - weight[e]) * Mat3::Identity() - S, -weight[e] * Mat3::Identity() + S};
+    const double w = weight[e];
+    return {Mat3::Identity(), -(1.0 - w) * Mat3::Identity() - S, -w * Mat3::Identity() + S,
+            -(1.0 - w) * mode_shape[e], -w * mode_shape[e]};
   }
   // s at positions x; combine(e, v) is its rate at velocities v.
   Vec3 stretch(int e, const Points3& x) const { return combine(e, x) - offset[e]; }
   Vec3 combine(int e, const Points3& x) const {
     const auto& n = nodes[e];
     const Vec3 d = x.col(n[2]) - x.col(n[1]);
-    return x.col(n[0]) - x.col(n[1]) - weight[e] * d + coupling[e] * d;
+    Vec3 s = x.col(n[0]) - x.col(n[1]) - weight[e] * d + coupling[e] * d;
+    if (n[3] >= 0) s -= mode_shape[e] * ((1.0 - weight[e]) * x.col(n[3]) + weight[e] * x.col(n[4]));
+    return s;
   }
 };
 

@@ -76,7 +76,7 @@ class SystemMatrix {
   std::vector<std::array<BlockSlot, 4>> spring_;   // ii, jj, ij, ji
   std::vector<std::array<BlockSlot, 16>> bending_;  // (p, q) at 4 p + q
   std::vector<std::array<BlockSlot, 9>> linear_;    // (p, q) at 3 p + q, -1 for an unused node
-  std::vector<std::array<BlockSlot, 9>> section_;   // (p, q) at 3 p + q
+  std::vector<std::array<BlockSlot, SectionSpringSet::kNodes * SectionSpringSet::kNodes>> section_;  // (p, q) at 5 p + q
   std::vector<std::uint8_t> pinned_;
   std::vector<std::pair<int, int>> extra_;  // sorted, first < second
   std::vector<int> count_, rows_, fill_, pos_;  // pattern scratch, kept for the next reset
