@@ -61,13 +61,16 @@ inline SceneDef sceneFor(const std::string& name, ModelKind model, bool local, d
 // Table 1's integrator rule: the first of these whose run settles within 1% of
 // the model's own static solution, in order of cost per frame: one chord
 // iteration on the rest matrix, the same at two substeps (where one circles the
-// static state, as for the hybrid's 5 mm regions at LF 50 mN), then Newton.
+// static state, as for the hybrid's 5 mm regions at LF 50 mN), one Newton
+// iteration a step on a lagged tangent (where the rest matrix diverges or
+// settles on a period-2 cycle: a deep dent), then Newton to the tolerance.
 struct IntegratorChoice {
   tissue::IntegratorKind kind;
   int substeps;
 };
 inline constexpr IntegratorChoice kIntegratorChoices[] = {{tissue::IntegratorKind::kFastImplicit, 1},
                                                           {tissue::IntegratorKind::kFastImplicit, 2},
+                                                          {tissue::IntegratorKind::kLinearlyImplicit, 1},
                                                           {tissue::IntegratorKind::kImplicitEuler, 1}};
 // "fast_implicit", "fast_implicit x2", ...: the tables' integrator column.
 inline std::string integratorLabel(tissue::IntegratorKind kind, int substeps) {

@@ -64,6 +64,7 @@ double medianOf(std::vector<double> v) {
 struct Setting {
   std::string label;
   tissue::LocalizationDef def;
+  bool ovalised = false;  // the hybrid with the fitted ovalisation (docs/hybrid.md, "Ovalisation")
 };
 
 std::vector<Setting> settings() {
@@ -74,6 +75,14 @@ std::vector<Setting> settings() {
     s.def.initial_radius = s.def.max_radius = r_mm * 1e-3;
     std::snprintf(label, sizeof label, "fixed %g mm", r_mm);
     s.label = label;
+    out.push_back(s);
+  }
+  for (double r_mm : {2.0, 3.0, 4.0, 5.0}) {
+    Setting s;
+    s.def.initial_radius = s.def.max_radius = r_mm * 1e-3;
+    std::snprintf(label, sizeof label, "fixed %g mm, ovalised", r_mm);
+    s.label = label;
+    s.ovalised = true;
     out.push_back(s);
   }
   for (double r_mm : {6.0, 8.0, 10.0, 12.0, 16.0}) {
@@ -253,6 +262,11 @@ int main(int argc, char** argv) {
   // same hybrid model, only its regions differ.
   const tissue::CenterlineCalibration cal = tissue::calibrateCenterline(mesh, surface, tissue::LocalizationDef{});
   const std::vector<Setting> sweep = settings();
+  const tissue::OvalisationFit oval = tissue::fitOvalisation(mesh, surface);
+  tissue::CenterlineDef ovalised = cal.fitted;
+  ovalised.ovalisation_stiffness = oval.stiffness;
+  ovalised.ovalisation_coupling = oval.coupling;
+  auto centerlineOf = [&](const Setting& s) -> const tissue::CenterlineDef& { return s.ovalised ? ovalised : cal.fitted; };
 
   // Static solutions, the fully simulated references and their t = 50 ms runs.
   std::vector<Case> cases;
@@ -264,12 +278,13 @@ int main(int argc, char** argv) {
       const bench::LocalizedStatic all = bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, every);
       const Run all_run = runWorld(bench::sceneFor("region_sweep", model, true, F, tissue::IntegratorKind::kImplicitEuler, cal.fitted, every), loads, 50);
       for (int s = 0; s < static_cast<int>(sweep.size()); ++s) {
+        if (sweep[s].ovalised && model != ModelKind::kHybrid) continue;  // LR has no centerline
         Case c;
         c.model = model;
         c.force = F;
         c.setting = s;
         const bench::LocalizedStatic own =
-            bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, sweep[s].def);
+            bench::localizedStatic(kindOf(model), mesh, surface, centerlineOf(sweep[s]), loads, sweep[s].def);
         c.own_static = own.deflection;
         c.all_static = all.deflection;
         c.static_region = static_cast<int>(own.region.size());
@@ -298,17 +313,22 @@ int main(int argc, char** argv) {
     tissue::LocalizationDef every;
     every.simulate_all = true;
     const bench::LocalizedStatic all = bench::localizedStatic(tissue::LocalizedKind::kHybrid, mesh, surface, cal.fitted, loads, every);
-    for (std::size_t r = 0; r < std::size(kGroupRadii); ++r) {
+    for (std::size_t r = 0; r < std::size(kGroupRadii) + 4; ++r) {
+      // The sizes of the grid, then 2-5 mm again with the ovalisation.
+      const bool oval_row = r >= std::size(kGroupRadii);
+      const double radius = oval_row ? kGroupRadii[r - std::size(kGroupRadii)] : kGroupRadii[r];
       tissue::LocalizationDef d;
-      d.initial_radius = kGroupRadii[r];
-      d.max_radius = std::max(d.max_radius, kGroupRadii[r]);
+      d.initial_radius = radius;
+      d.max_radius = std::max(d.max_radius, radius);
       d.growth_step = 0.0;
-      const bench::LocalizedStatic own = bench::localizedStatic(tissue::LocalizedKind::kHybrid, mesh, surface, cal.fitted, loads, d);
+      const bench::LocalizedStatic own =
+          bench::localizedStatic(tissue::LocalizedKind::kHybrid, mesh, surface, oval_row ? ovalised : cal.fitted, loads, d);
       const double mid = bench::midSpanDeflection(own.x, surface.rest_positions, loads) / full_mid - 1.0;
       const double outside = bench::outsideMotion(own, all, surface);
       const bool met = std::abs(mid) <= 0.10 && outside >= 0.90;
-      if (!met && F <= 0.100 + 1e-12) ++failing[r];
-      group << "| " << fixed(F * 1e3, 0) << " | " << fixed(kGroupRadii[r] * 1e3, 0) << " mm | " << own.region.size() << " | "
+      if (!met && F <= 0.100 + 1e-12 && !oval_row) ++failing[r];
+      group << "| " << fixed(F * 1e3, 0) << " | " << fixed(radius * 1e3, 0) << " mm" << (oval_row ? ", ovalised" : "") << " | "
+            << own.region.size() << " | "
             << fixed(100 * mid, 1) << "% | " << (outside < 0 ? std::string("- (none outside)") : fixed(100 * outside, 1) + "%")
             << " | " << (met ? "yes" : "no") << " |\n";
     }
@@ -333,7 +353,7 @@ int main(int argc, char** argv) {
       if (run == 0) {
         // Table 1's rule (bench::kIntegratorChoices), settled within Table 1's run length.
         for (const bench::IntegratorChoice& choice : bench::kIntegratorChoices) {
-          SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, choice.kind, cal.fitted, ldef);
+          SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, choice.kind, centerlineOf(sweep[c.setting]), ldef);
           scene.tissue.integrator.substeps = choice.substeps;
           r = runWorld(scene, loads, frames);
           c.settle = r.halted ? -1 : bench::framesToSettle(r.deflection, c.own_static);
@@ -342,7 +362,7 @@ int main(int argc, char** argv) {
         c.first = r;
         if (c.have_50ms && r.deflection.size() >= 50) c.error_50ms = r.deflection[49] / c.all_50ms - 1.0;
       } else {
-        SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, c.first.integrator, cal.fitted, ldef);
+        SceneDef scene = bench::sceneFor("region_sweep", c.model, true, c.force, c.first.integrator, centerlineOf(sweep[c.setting]), ldef);
         scene.tissue.integrator.substeps = c.first.substeps;
         r = runWorld(scene, loads, frames);
         if (r.rebuild_frames != c.first.rebuild_frames || r.halted != c.first.halted) {
@@ -453,7 +473,7 @@ int main(int argc, char** argv) {
   for (std::size_t k = 0; k < units.size(); ++k) doc << (k ? ", " : "") << fixed(units[k], 1);
   doc << " µs. The other columns are deterministic (from the first run; later runs are checked for the same "
          "rebuild count).\n"
-      << "- integrator: Table 1's rule, the first of fast_implicit, fast_implicit at 2 substeps (\"x2\"), implicit_euler whose run settles within 1% of "
+      << "- integrator: Table 1's rule, the first of fast_implicit, fast_implicit at 2 substeps (\"x2\"), linearly_implicit, implicit_euler whose run settles within 1% of "
          "the model's own static solution with that policy by frame "
       << kSelectionFrames << " (Table 1's run length) and stays within it to the end of the run; if neither does, "
          "implicit_euler, as in Table 1. Median µs, frames 1-" << kSelectionFrames << ": the median over Table 1's "
@@ -474,7 +494,10 @@ int main(int argc, char** argv) {
          "the same vertices in the fully simulated model (the issue asks ≥ 90% of the fully simulated hybrid's).\n"
       << "- hybrid centerline calibrated once with the default policy (as Table 1): " << cal.fitted.node_count
       << " nodes, stretch " << cal.fitted.stretch_stiffness << " N/m, bending " << cal.fitted.bending_stiffness
-      << " N/m, radial " << cal.fitted.radial_stiffness << " N/m.\n\n"
+      << " N/m, radial " << cal.fitted.radial_stiffness << " N/m.\n"
+      << "- **ovalised** (hybrid only): the same calibration with the centerline's ovalisation (docs/hybrid.md, "
+         "\"Ovalisation\"), fitOvalisation: stiffness " << oval.stiffness << " N/m, coupling " << oval.coupling
+      << " N/m, rms log error " << oval.residual << ".\n\n"
       << table.str()
       << "\n## Under a global load: accuracy by region size\n\n"
       << "Table 1's GF (10 vertices drawn with seed 1, along -y, the force split equally), static (converged), with "
@@ -485,7 +508,8 @@ int main(int argc, char** argv) {
       << group_pick
       << "** (Table 1 times it beside the 5 mm regions picked above for their LF accuracy). The small regions come "
          "closest here: the global response is the calibrated centerline's, and a mid-sized patch carries less of "
-         "the wall's stretch and bending than its area share (docs/hybrid.md).\n\n"
+         "the wall's stretch and bending than its area share (docs/hybrid.md). The last rows repeat 2-5 mm with the "
+         "ovalisation (not part of the pick).\n\n"
       << group.str()
       << "\n## Sliding load\n\n"
       << "The Hybrid issue's sliding load: 20 mN along -x on the line of vertex 0 of the even rings, moving 20 mm "

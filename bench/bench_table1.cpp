@@ -54,6 +54,7 @@ struct Variant {
   ModelKind model = ModelKind::kSurface;
   const char* label = "";
   tissue::LocalizationDef localization;
+  bool ovalised = false;  // hybrid: with the fitted ovalisation (CenterlineDef::ovalisation_*)
 };
 
 // The hybrid with fixed regions: every region keeps initial_radius (growth_step
@@ -184,12 +185,18 @@ int main(int argc, char** argv) {
   const auto t_cal = Clock::now();
   const tissue::CenterlineCalibration cal = tissue::calibrateCenterline(mesh, surface, tissue::LocalizationDef{});
   const double cal_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_cal).count();
+  const auto t_oval = Clock::now();
+  const tissue::OvalisationFit oval = tissue::fitOvalisation(mesh, surface);
+  const double oval_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_oval).count();
+  tissue::CenterlineDef ovalised = cal.fitted;
+  ovalised.ovalisation_stiffness = oval.stiffness;
+  ovalised.ovalisation_coupling = oval.coupling;
 
   // Model error: the small-load beam case (1 mN across the mid ring) against Timoshenko.
   const bench::NodeLoads beam = bench::ringLoad(28, 20, 1e-3, Vec3(0, -1, 0));
   const double timoshenko = bench::timoshenkoMidSpan(1e-3, material.youngs_modulus, material.thickness, 3e-3, 0.06);
-  auto modelError = [&](ModelKind m, const tissue::LocalizationDef& ldef) {
-    return staticDeflection(m, mesh, surface, cal.fitted, beam, ldef) / timoshenko - 1.0;
+  auto modelError = [&](ModelKind m, const tissue::CenterlineDef& centerline, const tissue::LocalizationDef& ldef) {
+    return staticDeflection(m, mesh, surface, centerline, beam, ldef) / timoshenko - 1.0;
   };
 
   const std::vector<Variant> variants = {{ModelKind::kSurface, "surface", {}},
@@ -198,7 +205,9 @@ int main(int argc, char** argv) {
                                          {ModelKind::kHybrid, "hybrid, 5 mm regions", fixedRegions(5e-3)},
                                          {ModelKind::kHybrid, "hybrid, 5 mm regions, changes spread", spreadRegions(5e-3, 800.0)},
                                          {ModelKind::kHybrid, "hybrid, 2 mm regions", fixedRegions(2e-3)},
-                                         {ModelKind::kHybrid, "hybrid, 2 mm regions, changes spread", spreadRegions(2e-3, 40.0)}};
+                                         {ModelKind::kHybrid, "hybrid, 2 mm regions, changes spread", spreadRegions(2e-3, 40.0)},
+                                         {ModelKind::kHybrid, "hybrid, 5 mm regions, ovalised, changes spread", spreadRegions(5e-3, 800.0), true},
+                                         {ModelKind::kHybrid, "hybrid, 2 mm regions, ovalised, changes spread", spreadRegions(2e-3, 40.0), true}};
 
   // Per load case (LF then GF, each force): the full surface model's static
   // positions, and per localized model its fully simulated static solution and
@@ -218,7 +227,8 @@ int main(int argc, char** argv) {
   table << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Variant& variant : variants) {
     const ModelKind model = variant.model;
-    const double model_error = modelError(model, variant.localization);
+    const tissue::CenterlineDef& centerline = variant.ovalised ? ovalised : cal.fitted;
+    const double model_error = modelError(model, centerline, variant.localization);
     int case_index = 0;
     for (bool local : {true, false}) {
       for (double F : kForces) {
@@ -228,7 +238,7 @@ int main(int argc, char** argv) {
         std::string mid_span = "-", outside = "-";
         Reference* reference = nullptr;
         if (model == ModelKind::kSurface) {
-          own_static = all_static = staticDeflection(model, mesh, surface, cal.fitted, loads, variant.localization);
+          own_static = all_static = staticDeflection(model, mesh, surface, centerline, loads, variant.localization);
         } else {
           reference = &(model == ModelKind::kHybrid ? hybrid_reference : lr_reference)[c];
           if (!reference->ready) {
@@ -241,7 +251,7 @@ int main(int argc, char** argv) {
           }
           if (surface_x[c].size() == 0) surface_x[c] = surfaceStaticPositions(surface, loads);
           const bench::LocalizedStatic own =
-              bench::localizedStatic(kindOf(model), mesh, surface, cal.fitted, loads, variant.localization);
+              bench::localizedStatic(kindOf(model), mesh, surface, centerline, loads, variant.localization);
           own_static = own.deflection;
           all_static = reference->all.deflection;
           mid_span = percent(bench::midSpanDeflection(own.x, surface.rest_positions, loads) /
@@ -262,7 +272,7 @@ int main(int argc, char** argv) {
         int settle = -1;
         for (const bench::IntegratorChoice& c : bench::kIntegratorChoices) {
           used = c;
-          SceneDef scene = bench::sceneFor("table1", model, local, F, c.kind, cal.fitted, variant.localization);
+          SceneDef scene = bench::sceneFor("table1", model, local, F, c.kind, centerline, variant.localization);
           scene.tissue.integrator.substeps = c.substeps;
           run = runWorld(scene, loads, frames);
           settle = run.halted ? -1 : bench::framesToSettle(run.deflection, own_static);
@@ -332,7 +342,7 @@ int main(int argc, char** argv) {
       << cal.fitted.stretch_stiffness << " N/m, bending " << cal.fitted.bending_stiffness << " N/m, radial "
       << cal.fitted.radial_stiffness << " N/m; fit residuals: stretch " << cal.stretch_residual << ", bending (whole hybrid) "
       << cal.bending_residual << ", indentation " << cal.indentation_residual << ".\n"
-      << "- integrator: the first of fast_implicit, fast_implicit at 2 substeps (\"x2\"), implicit_euler whose run settles within 1% of the model's own static solution.\n"
+      << "- integrator: the first of fast_implicit, fast_implicit at 2 substeps (\"x2\"), linearly_implicit, implicit_euler whose run settles within 1% of the model's own static solution.\n"
       << "- localization error: the model with its regions against the same model with every vertex simulated (static, converged; and at t = 50 ms).\n"
       << "- model error: 1 mN across the mid-span ring against the thin-walled tube (Timoshenko " << timoshenko * 1e3 << " mm).\n"
       << "- hybrid, 5 mm regions: the same hybrid model and calibration with fixed regions (initial_radius 5 mm, "
@@ -344,6 +354,10 @@ int main(int argc, char** argv) {
       << "- hybrid, 2 mm regions: the same with initial_radius 2 mm: the smallest fixed size of the region sweep's grid "
          "(2, 3, 4, 5, 6, 8, 16 mm) whose static GF rows meet both accuracy goals below at 20, 50 and 100 mN (docs/hybrid.md, "
          "\"Region size under a global load\"); its changes spread with change_budget_us 40.\n"
+      << "- ovalised: the same regions and spread changes, the centerline with ovalisation (docs/hybrid.md, "
+         "\"Ovalisation\"): fitOvalisation in " << oval_ms << " ms, stiffness " << oval.stiffness << " N/m, coupling "
+      << oval.coupling << " N/m, rms log error " << oval.residual << " (load at vertex " << oval.load_vertex
+      << "). Their fully simulated reference is the hybrid's (with every vertex simulated the amplitudes carry nothing).\n"
       << "- mid-span vs full model (LR and hybrid): static; the mean displacement of the mid-span ring's vertices (ring "
       << kMidRing << ") along the load against the full surface model's. The Hybrid issue's target is under GF, within 10%.\n"
       << "- outside-region motion (LR and hybrid): static; the summed displacement of the free vertices outside every "

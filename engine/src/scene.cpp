@@ -720,7 +720,8 @@ void readIntegrator(const json& j, const std::string& where, tissue::IntegratorD
   if (const json* kind = Reader::find(j, "kind")) {
     const std::string kind_where = where + "/kind";
     if (!kind->is_string())
-      throw InputError(kind_where, "expected one of \"symplectic_euler\", \"implicit_euler\", \"fast_implicit\", got " +
+      throw InputError(kind_where, "expected one of \"symplectic_euler\", \"implicit_euler\", \"fast_implicit\", "
+                                   "\"linearly_implicit\", got " +
                                        describe(*kind));
     d.kind = tissue::integratorKindFromString(kind->get<std::string>(), kind_where);
   }

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 
 namespace sutura::tissue {
@@ -357,6 +358,47 @@ TEST(Integrator, SlowFreshTangentIsKeptWhileFinishingCostsLessThanANewOne) {
   EXPECT_LE(iterations, 5 * 25);
   EXPECT_GT(tight_iterations, iterations);  // the reference did iterate further
   EXPECT_LT(difference, 1e-6 * press);
+}
+
+// LF 50 mN on the whole vessel: the dent is deep enough that fast implicit's
+// chord iterations on the rest matrix diverge (Table 1 needs implicit Euler
+// there; printed as inf). Linearly implicit settles to the static solution within 1% in
+// 60 steps at one Newton iteration a step, never reports a step unconverged,
+// and refactors only while the tangent changes.
+TEST(Integrator, LinearlyImplicitSettlesWhereTheRestMatrixDoesNot) {
+  const ClampedVessel v((MaterialDef()));
+  const Points3 normals = vertexNormals(v.mesh.vertices, v.mesh.triangles);
+  MassSpringState reference = makeState(v.model);
+  reference.f_ext.col(v.midVertex()) = -0.05 * normals.col(v.midVertex());
+  ASSERT_LT(solveStatic(v.model, reference, 1e-11), 1e-9);
+  const Vec3 n = -normals.col(v.midVertex());
+  const double target = (reference.x.col(v.midVertex()) - v.model.rest_positions.col(v.midVertex())).dot(n);
+  auto run = [&](IntegratorKind kind, int* factorisations, int* max_iterations) {
+    IntegratorDef def;
+    def.kind = kind;
+    Integrator integrator(v.model, def);
+    MassSpringState state = makeState(v.model);
+    state.f_ext = reference.f_ext;
+    for (int k = 0; k < 60; ++k) {
+      const StepReport r = integrator.step(v.model, state, 1e-3);
+      if (kind == IntegratorKind::kFastImplicit && !r.stable) return std::numeric_limits<double>::infinity();
+      EXPECT_TRUE(r.stable) << r.failure;
+      if (kind == IntegratorKind::kLinearlyImplicit) {
+        EXPECT_TRUE(r.converged) << "step " << k;
+      }
+      if (factorisations) *factorisations += r.factorisations;
+      if (max_iterations) *max_iterations = std::max(*max_iterations, r.iterations);
+    }
+    return (state.x.col(v.midVertex()) - v.model.rest_positions.col(v.midVertex())).dot(n) / target - 1.0;
+  };
+  int factorisations = 0, iterations = 0;
+  const double fast = run(IntegratorKind::kFastImplicit, nullptr, nullptr);
+  const double linear = run(IntegratorKind::kLinearlyImplicit, &factorisations, &iterations);
+  std::printf("LF 50 mN, 60 steps: fast implicit %+.2f%%, linearly implicit %+.3f%% (%d factorisations, at most %d iteration a step)\n",
+              100 * fast, 100 * linear, factorisations, iterations);
+  EXPECT_LT(std::abs(linear), 0.01);
+  EXPECT_EQ(iterations, 1);
+  EXPECT_LT(factorisations, 30);
 }
 
 }  // namespace

@@ -113,24 +113,26 @@ const char* toString(IntegratorKind kind) {
     case IntegratorKind::kSymplecticEuler: return "symplectic_euler";
     case IntegratorKind::kImplicitEuler: return "implicit_euler";
     case IntegratorKind::kFastImplicit: return "fast_implicit";
+    case IntegratorKind::kLinearlyImplicit: return "linearly_implicit";
   }
   return "unknown";
 }
 
 IntegratorKind integratorKindFromString(const std::string& name, const std::string& where) {
   for (const IntegratorKind kind : {IntegratorKind::kSymplecticEuler, IntegratorKind::kImplicitEuler,
-                                    IntegratorKind::kFastImplicit}) {
+                                    IntegratorKind::kFastImplicit, IntegratorKind::kLinearlyImplicit}) {
     if (name == toString(kind)) return kind;
   }
   throw InputError(where, "unknown integrator kind \"" + name +
-                              "\"; valid: symplectic_euler, implicit_euler, fast_implicit");
+                              "\"; valid: symplectic_euler, implicit_euler, fast_implicit, linearly_implicit");
 }
 
 void validate(const IntegratorDef& def, const std::string& where) {
   switch (def.kind) {
     case IntegratorKind::kSymplecticEuler:
     case IntegratorKind::kImplicitEuler:
-    case IntegratorKind::kFastImplicit: break;
+    case IntegratorKind::kFastImplicit:
+    case IntegratorKind::kLinearlyImplicit: break;
     default:
       throw InputError(join(where, "kind"),
                        "invalid IntegratorKind value " + std::to_string(static_cast<int>(def.kind)));

@@ -363,7 +363,8 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       // Jacobian M + h C + h^2 K. Implicit Euler iterates to the tolerance on
       // the tangent (modified Newton, below); the fast variant keeps the
       // rest-state matrix and runs a fixed number of chord iterations.
-      const bool newton = def_.kind == IntegratorKind::kImplicitEuler || !contacts.empty();
+      const bool linear = def_.kind == IntegratorKind::kLinearlyImplicit;
+      const bool newton = def_.kind == IntegratorKind::kImplicitEuler || linear || !contacts.empty();
       if (!newton && s.prefactored_h != h) {
         s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
         if (!s.prefactored_analyzed) {
@@ -397,7 +398,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       // budget refactorising on it.
       const double scale = std::max(load_scale, 1e-3 * res);
       const double target = std::max(def_.newton_tolerance * scale, s.round_off_force);
-      const int max_iterations = newton ? def_.max_newton_iterations : def_.chord_iterations;
+      const int max_iterations = linear ? 1 : newton ? def_.max_newton_iterations : def_.chord_iterations;
       int it = 0;
       int factored_at = -2;  // the iteration whose tangent the factor is, this substep
       double rate = s.last_rate;  // residual ratio of the last iteration
@@ -470,7 +471,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         res = trial;
       }
       s.last_rate = rate;
-      if (newton && res > target) {
+      if (newton && !linear && res > target) {
         report.converged = false;
         if (report.failure.empty()) report.failure = "Newton stopped at its iteration limit";
       }

@@ -9,6 +9,14 @@ enum class IntegratorKind {
   kSymplecticEuler,  // explicit; stable below 2 / sqrt(lambda_max(M^-1 K))
   kImplicitEuler,    // backward Euler, Newton on the tangent stiffness, converged to newton_tolerance
   kFastImplicit,     // backward Euler with a prefactored constant (rest) matrix: chord iterations
+  // Backward Euler linearised once per substep: one Newton iteration on a
+  // tangent kept across steps and refactored by implicit Euler's rule (when the
+  // last iteration cut the residual less than fourfold). Never reported as
+  // unconverged: it is not iterated. Where the rest matrix of fast implicit is
+  // too far from the tangent (a deep dent, a stiffened wall) its chord
+  // iterations diverge or settle on a period-2 cycle; this stays at one force
+  // pass, one back-substitution and a trial force pass a substep.
+  kLinearlyImplicit,
 };
 
 struct IntegratorDef {
