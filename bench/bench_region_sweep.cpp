@@ -426,17 +426,22 @@ int main(int argc, char** argv) {
     tissue::LocalizationDef two_spread = five;
     two_spread.initial_radius = 2e-3;
     two_spread.change_budget_us = 40.0;
-    const std::pair<const char*, tissue::LocalizationDef> policies[] = {
-        {"grow 4 to 16 mm (default), changes at once", tissue::LocalizationDef{}},
-        {"grow 4 to 16 mm (default), changes spread", grow_spread},
-        {"fixed 5 mm, changes at once", five},
-        {"fixed 5 mm, changes spread", five_spread},
-        {"fixed 2 mm, changes spread (40 µs)", two_spread}};
-    for (const auto& [label, ldef] : policies) {
+    struct Policy {
+      const char* label;
+      tissue::LocalizationDef def;
+      bool ovalised;
+    };
+    const Policy policies[] = {{"grow 4 to 16 mm (default), changes at once", tissue::LocalizationDef{}, false},
+                               {"grow 4 to 16 mm (default), changes spread", grow_spread, false},
+                               {"fixed 5 mm, changes at once", five, false},
+                               {"fixed 5 mm, changes spread", five_spread, false},
+                               {"fixed 2 mm, changes spread (40 µs)", two_spread, false},
+                               {"fixed 2 mm, ovalised, changes spread (40 µs)", two_spread, true}};
+    for (const auto& [label, ldef, with_modes] : policies) {
       std::vector<double> median, p99, max, change_max, over, cpu_max, cpu_over;
       Sliding first;
       for (int run = 0; run < runs; ++run) {
-        const Sliding r = slidingLoad(mesh, surface, cal.fitted, ldef);
+        const Sliding r = slidingLoad(mesh, surface, with_modes ? ovalised : cal.fitted, ldef);
         if (run == 0) first = r;
         median.push_back(r.frames.median);
         p99.push_back(r.frames.p99);

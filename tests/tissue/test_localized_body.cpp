@@ -168,9 +168,11 @@ TEST(LocalizedBody, HybridWithSmallRegionsCarriesTheGlobalLoadThroughTheCenterli
 // 20 mN sliding 20 mm along the axis at 10 mm/s on the line of vertex k = 0
 // of every ring, shared linearly between the two nearest rings so it moves
 // smoothly: the region follows it, with no energy jump at a region change.
-void slideLoadAndCheckEnergy(const LocalizationDef& ldef, int min_rebuilds, int* spread_changes) {
+void slideLoadAndCheckEnergy(const LocalizationDef& ldef, int min_rebuilds, int* spread_changes,
+                             const CenterlineDef* centerline = nullptr) {
   const Vessel& v = vessel();
-  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, ldef, IntegratorDef{});
+  LocalizedBody hybrid(v.mesh, v.surface, LocalizedKind::kHybrid, centerline ? *centerline : calibration().fitted, ldef,
+                       IntegratorDef{});
   const double speed = 10e-3, dt = 1e-3, spacing = v.def.length / (v.def.rings - 1);
   const double z0 = 20e-3;
   std::vector<double> energy;
@@ -619,6 +621,14 @@ TEST(LocalizedBody, OvalisedBodySettlesUnderFastImplicit) {
   rigid.externalForces().col(vertex) = force;
   for (int f = 0; f < 5; ++f) rigid.step(1e-3);
   EXPECT_EQ(rigid.ovalisation().norm(), 0.0);
+}
+
+// The sliding load on ovalised 2 mm regions whose changes are spread (Table
+// 1's 40 µs budget): the amplitudes carry over a change like the centerline.
+TEST(LocalizedBody, OvalisedRegionsFollowASlidingLoadWithoutEnergyJumps) {
+  const CenterlineDef c = ovalised();
+  int spread = 0;
+  slideLoadAndCheckEnergy(fixedRegions(2e-3, 40.0), 5, &spread, &c);
 }
 
 TEST(LocalizedBody, OvalisationInputIsChecked) {
