@@ -184,6 +184,8 @@ TEST(SceneParseTest, EnumNamesMapToEveryValue) {
   EXPECT_EQ(parseScene(R"({"tissue": {"model": "hybrid"}})").tissue.model, ModelKind::kHybrid);
   EXPECT_EQ(parseScene(R"({"tissue": {"integrator": {"kind": "symplectic_euler"}}})").tissue.integrator.kind,
             tissue::IntegratorKind::kSymplecticEuler);
+  EXPECT_EQ(parseScene(R"({"tissue": {"integrator": {"kind": "linearly_implicit"}}})").tissue.integrator.kind,
+            tissue::IntegratorKind::kLinearlyImplicit);
   EXPECT_STREQ(toString(ModelKind::kSurface), "surface");
   EXPECT_STREQ(toString(ModelKind::kLocalized), "lr");
   EXPECT_STREQ(toString(ModelKind::kHybrid), "hybrid");

@@ -153,12 +153,15 @@ TEST(IntegratorDefTest, DefaultsAreValid) { EXPECT_NO_THROW(validate(IntegratorD
 
 TEST(IntegratorDefTest, KindNamesRoundTrip) {
   for (const IntegratorKind kind :
-       {IntegratorKind::kSymplecticEuler, IntegratorKind::kImplicitEuler, IntegratorKind::kFastImplicit}) {
+       {IntegratorKind::kSymplecticEuler, IntegratorKind::kImplicitEuler, IntegratorKind::kFastImplicit,
+        IntegratorKind::kLinearlyImplicit}) {
     EXPECT_EQ(integratorKindFromString(toString(kind), "kind"), kind);
+    EXPECT_NO_THROW(validate(IntegratorDef{kind}));
   }
   EXPECT_STREQ(toString(IntegratorKind::kSymplecticEuler), "symplectic_euler");
   EXPECT_STREQ(toString(IntegratorKind::kImplicitEuler), "implicit_euler");
   EXPECT_STREQ(toString(IntegratorKind::kFastImplicit), "fast_implicit");
+  EXPECT_STREQ(toString(IntegratorKind::kLinearlyImplicit), "linearly_implicit");
 }
 
 TEST(IntegratorDefTest, UnknownKindNameListsTheValidOnes) {
@@ -168,6 +171,7 @@ TEST(IntegratorDefTest, UnknownKindNameListsTheValidOnes) {
   EXPECT_NE(what.find("rk4"), std::string::npos);
   EXPECT_NE(what.find("symplectic_euler"), std::string::npos);
   EXPECT_NE(what.find("fast_implicit"), std::string::npos);
+  EXPECT_NE(what.find("linearly_implicit"), std::string::npos);
   // Names are case-sensitive: the format is snake_case.
   EXPECT_THROW(integratorKindFromString("Implicit_Euler", "kind"), InputError);
 }

@@ -1161,6 +1161,8 @@ double LocalizedBody::kineticEnergy() const {
   for (int v : b.active.region) e += 0.5 * b.surface.mass[v] * b.V.col(v).squaredNorm();
   if (b.kind == LocalizedKind::kHybrid && b.active.integrator) {
     for (int c = 0; c < b.line.nodeCount(); ++c) e += 0.5 * b.active.sub.mass[b.active.centerline_offset + c] * b.PV.col(c).squaredNorm();
+    if (b.active.mode_offset >= 0)  // the rings' ovalisation, with its modal mass
+      for (int c = 0; c < b.line.nodeCount(); ++c) e += 0.5 * b.active.sub.mass[b.active.mode_offset + c] * b.QV.col(c).squaredNorm();
   }
   return e;
 }

@@ -161,7 +161,7 @@ class LocalizedBody {
   const std::vector<int>& regionVertices() const;
   const RegionReport& regionReport() const;
 
-  double kineticEnergy() const;  // J, surface points and centerline
+  double kineticEnergy() const;  // J, surface points, centerline and (ovalised) the rings' change of shape
   double elasticEnergy() const;  // J, full surface springs at the current positions, plus centerline springs
 
   // The surface point's position if it were not simulated: rest (LR) or rebuilt (hybrid).
