@@ -456,9 +456,8 @@ struct LocalizedBody::Impl {
         if ((c == 0 || line.segmentCut(c - 1)) && (c == last || line.segmentCut(c)) && last > 0) sys.sub.pinned[o + c] = 1;
       if (sys.mode_offset >= 0) {
         // Ovalisation: amplitude nodes with the unsimulated ring's modal mass
-        // (massless ones kept a period-2 oscillation under fast implicit at GF
-        // 500 mN that shifted its steady state by 1%), held where their
-        // centerline node is. Like the
+        // (its inertia in changing shape), held where their centerline node
+        // is. Like the
         // centerline, a node keeps the share of the stiffness that stands for
         // the wall no region simulates, with a 1% floor so that a ring a
         // region covers whole still has a defined amplitude.
