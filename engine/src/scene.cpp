@@ -200,17 +200,18 @@ void checkVessel(const tissue::VesselDef& vessel, const FieldPath& where) {
   }
 }
 
-// A sliding clamp moves rigidly pinned vertices between steps; the LR and hybrid
-// bodies hold their pins at fixed positions and a cut renumbers vertices, so both
-// are refused rather than silently ignoring the clamp.
+// A sliding clamp moves rigidly pinned vertices between steps. The hybrid moves
+// them with its clamped centerline end (LocalizedBody::moveClamped); the LR body
+// holds every unsimulated vertex where it is, and a cut renumbers vertices, so
+// both are refused rather than silently ignoring the clamp.
 void checkSlide(const SceneDef& scene, std::size_t index, const FieldPath& where) {
   const PinDef& pin = scene.tissue.pins[index];
   const FieldPath at = where.field("slide");
   tissue::validate(*pin.slide, at.str());
   if (pin.stiffness)
     throw InputError(at.str(), "a sliding clamp holds its vertices rigidly; remove \"stiffness\" (soft pins cannot slide)");
-  if (scene.tissue.model != ModelKind::kSurface)
-    throw InputError(at.str(), "sliding clamps are supported on the \"surface\" tissue model only, not \"" +
+  if (scene.tissue.model == ModelKind::kLocalized)
+    throw InputError(at.str(), "sliding clamps are supported on the \"surface\" and \"hybrid\" tissue models, not \"" +
                                    std::string(toString(scene.tissue.model)) + "\"");
   if (scene.cutting) throw InputError(at.str(), "sliding clamps and cutting in one scene are not supported yet");
   // The solve moves a pinned node at its velocity only in backward Euler's single

@@ -416,6 +416,10 @@ struct World::Impl {
   // set (those inside it cancel: surfaceTension's sum), the loads and weight on
   // its nodes, and their tool contact forces when those are springs of the solve.
   Vec3 pullOnPinned(std::span<const int> nodes) const {
+    // The hybrid: what its coupled system (the centerline's clamped end among
+    // it) exerts on the clamped nodes; its loads and weight are in that solve.
+    if (localized && localized->kind() == tissue::LocalizedKind::kHybrid && !nodes.empty())
+      return localized->clampedPull(std::vector<int>(nodes.begin(), nodes.end()));
     Vec3 f = Vec3::Zero();
     const bool implicit_loads = tool_world && implicitContact();  // contact springs' forces are not in f_ext
     for (int i : nodes) {
@@ -442,6 +446,10 @@ struct World::Impl {
     for (std::size_t c = 0; c < clamps.size(); ++c) {
       clamps_before[c] = {clamps[c].travel, clamps[c].speed};
       clamp_delta[c] = tissue::stepSlidingClamp(clamps[c], clamps[c].tissue_pull_W, dt);
+      if (localized) {
+        localized->moveClamped(clamps[c].nodes, Vec3::Zero(), clamps[c].speed * clamps[c].def.axis);
+        continue;
+      }
       for (int i : clamps[c].nodes) state.v.col(i) = clamps[c].speed * clamps[c].def.axis;
     }
   }
@@ -458,10 +466,18 @@ struct World::Impl {
     }
     for (std::size_t c = 0; c < clamps.size(); ++c) {
       tissue::SlidingClamp& k = clamps[c];
+      if (localized) {
+        localized->moveClamped(k.nodes, clamp_delta[c], k.speed * k.def.axis);
+        continue;
+      }
       for (int i : k.nodes) {
         state.x.col(i) += clamp_delta[c];
         state.v.col(i) = k.speed * k.def.axis;
       }
+    }
+    if (localized) {
+      state.x = localized->positions();
+      state.v = localized->velocities();
     }
     readClampPulls();
   }

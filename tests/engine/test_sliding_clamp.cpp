@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 namespace sutura {
@@ -61,6 +62,26 @@ TEST(SlidingClampScene, FrictionHoldsTheLoadOrSetsWhereItStops) {
   const double u = slides.clamps()[0].travel;
   EXPECT_GT(u, (0.05 - 0.02) / 50.0 - 1e-6);
   EXPECT_LT(u, 0.05 / 50.0);
+}
+
+// The same on the hybrid body: the clamp carries the ring's pinned vertices and
+// the centerline's clamped end, and at rest its spring carries the whole load
+// (the pull is what the coupled system exerts on the clamped nodes).
+TEST(SlidingClampScene, HybridComesToRestWhereItsSpringCarriesTheLoad) {
+  const std::string hybrid = R"(, "model": "hybrid",
+      "centerline": {"stretch_stiffness": 2000, "bending_stiffness": 5000, "radial_stiffness": 0.05})";
+  World world = World::fromSceneJson(
+      sceneJson(R"({"axis": [0, 0, 1], "mass": 0.005, "damping": 1.0, "stiffness": 50.0})", hybrid));
+  for (int k = 0; k < 1500; ++k) ASSERT_TRUE(world.step()) << "step " << k;
+  const ClampReadout c = world.clamps()[0];
+  std::printf("hybrid sliding clamp: travel %.6f mm, tissue pull %.6f N, speed %.2e m/s\n", c.travel * 1e3, c.tissue_force, c.speed);
+  EXPECT_NEAR(c.travel, 1e-3, 1e-5);
+  EXPECT_NEAR(c.tissue_force, 0.05, 5e-4);
+  EXPECT_NEAR(c.speed, 0.0, 1e-6);
+  const Points3& x = *world.renderData().positions;
+  int on_clamp = 0;
+  for (int i = 0; i < x.cols(); ++i) on_clamp += std::abs(x(2, i) - c.travel) < 1e-12;
+  EXPECT_GE(on_clamp, 8);  // the clamped ring moved with it, rigidly
 }
 
 TEST(SlidingClampScene, BadInputNamesTheField) {

@@ -591,7 +591,9 @@ struct LocalizedBody::Impl {
     for (int k = 0; k < sys.centerline_offset; ++k) {
       const int v = sys.sub_vertex[k];
       sys.sub_state.x.col(k) = X.col(v);
-      sys.sub_state.v.col(k) = (k < sys.region_count || hybrid) && !surface.pinned[v] ? Vec3(V.col(v)) : Vec3::Zero();
+      // A pinned vertex keeps its velocity on the hybrid: a sliding clamp's
+      // (moveClamped), which the solve moves it at; zero otherwise.
+      sys.sub_state.v.col(k) = hybrid || (k < sys.region_count && !surface.pinned[v]) ? Vec3(V.col(v)) : Vec3::Zero();
     }
     if (hybrid) {
       for (int c = 0; c < line.nodeCount(); ++c) {
@@ -915,6 +917,27 @@ struct LocalizedBody::Impl {
     ++reshapes;
   }
 
+  // The pinned centerline nodes a clamp's vertices are bound mostly to, with the
+  // ghost beyond an end node.
+  std::vector<int> clampedNodes(const std::vector<int>& vertices) const {
+    const Impl& b = *this;
+    if (b.kind != LocalizedKind::kHybrid) throw InputError("LocalizedBody", "sliding clamps need the hybrid body (LR holds every unsimulated vertex where it is)");
+    std::vector<int> nodes;
+    for (int v : vertices) {
+      if (v < 0 || v >= b.surface.nodeCount()) throw InputError("clamped vertex " + std::to_string(v), "out of range");
+      if (!b.surface.pinned[v]) throw InputError("clamped vertex " + std::to_string(v), "is not pinned");
+      const SurfaceBinding& bind = b.line.binding[v];
+      const int c = bind.weight < 0.5 ? bind.segment : bind.segment + 1;
+      if (!b.line.pinned[c]) continue;
+      nodes.push_back(c);
+      if (c == 0 && b.line.ghost_start >= 0) nodes.push_back(b.line.ghost_start);
+      if (c == b.line.real_count - 1 && b.line.ghost_end >= 0) nodes.push_back(b.line.ghost_end);
+    }
+    std::sort(nodes.begin(), nodes.end());
+    nodes.erase(std::unique(nodes.begin(), nodes.end()), nodes.end());
+    return nodes;
+  }
+
   void applyIncision(const TriangleMesh& m, const MassSpringModel& s, const Points3& x, const Points3& v,
                      const IncisionResult& edit) {
     const int n_old = surface.nodeCount(), n = s.nodeCount();
@@ -1031,6 +1054,40 @@ void LocalizedBody::holdVertices(std::vector<int> vertices) {
     b.is_held[v] = 1;
     if (!b.active.in_region[v]) b.dirty = true;
   }
+}
+
+void LocalizedBody::moveClamped(const std::vector<int>& vertices, const Vec3& delta, const Vec3& velocity) {
+  Impl& b = *impl_;
+  const std::vector<int> nodes = b.clampedNodes(vertices);
+  if (!delta.allFinite() || !velocity.allFinite()) throw InputError("moveClamped", "delta and velocity must be finite");
+  for (int v : vertices) {
+    b.X.col(v) += delta;
+    b.V.col(v) = velocity;
+  }
+  for (int c : nodes) {
+    b.P.col(c) += delta;
+    b.PV.col(c) = velocity;
+  }
+}
+
+Vec3 LocalizedBody::clampedPull(const std::vector<int>& vertices) const {
+  const Impl& b = *impl_;
+  const std::vector<int> nodes = b.clampedNodes(vertices);
+  if (!b.active.integrator || b.active.sub.nodeCount() == 0) return Vec3::Zero();
+  // Everything on a clamped node: its elements, its load and weight (the
+  // unsimulated vertices' loads and mass ride on the centerline nodes), with
+  // the clamped nodes where moveClamped has put them since the solve.
+  Points3 x = b.active.sub_state.x;
+  for (int v : vertices)
+    if (b.active.sub_of[v] >= 0) x.col(b.active.sub_of[v]) = b.X.col(v);
+  for (int c : nodes) x.col(b.active.centerline_offset + c) = b.P.col(c);
+  Points3 f;
+  computeForces(b.active.sub, x, b.active.sub_state.v, b.active.sub_state.f_ext, f);
+  Vec3 pull = Vec3::Zero();
+  for (int v : vertices)
+    if (b.active.sub_of[v] >= 0) pull += f.col(b.active.sub_of[v]);
+  for (int c : nodes) pull += f.col(b.active.centerline_offset + c);
+  return pull;
 }
 
 void LocalizedBody::clearHeld() {

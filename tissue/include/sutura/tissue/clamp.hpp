@@ -27,7 +27,8 @@
 // wall between the clamp and what holds the tissue; the suture scene's ends (E =
 // 10 MPa, A = 4.7 mm^2, L = 10 mm) give 4.7e3 N/m, and its clamps (m = 5 g,
 // c = 20 N s/m) allow 6e4 N/m at h = 1 ms.
-// docs/scene-format.md, "Sliding clamps".
+// On the hybrid body the clamp carries the centerline's clamped end too
+// (LocalizedBody::moveClamped). docs/scene-format.md, "Sliding clamps".
 #pragma once
 
 #include <sutura/core/types.hpp>

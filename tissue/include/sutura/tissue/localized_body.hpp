@@ -135,6 +135,16 @@ class LocalizedBody {
   // Takes effect at the next step (one region rebuild if any is not yet simulated).
   // @throws InputError on a vertex index out of range.
   void holdVertices(std::vector<int> vertices);
+  // Sliding clamps on the hybrid (tissue/clamp.hpp; the engine drives them):
+  // the pinned surface vertices `vertices` and the pinned centerline nodes bound
+  // mostly to them (with their ghosts) move by `delta` (m) and take `velocity`
+  // (m/s), which the next step's solve sees them move at. The wall outside the
+  // regions follows at the next step's rebuild.
+  // @throws InputError on an LR body, a vertex out of range or a vertex not pinned.
+  void moveClamped(const std::vector<int>& vertices, const Vec3& delta, const Vec3& velocity);
+  // The force the hybrid's coupled system exerts on those nodes after the last
+  // step (N): the pull their clamp holds against. The same errors.
+  Vec3 clampedPull(const std::vector<int>& vertices) const;
   // Ends every hold; the vertices are then released by the usual policy once settled.
   void clearHeld();
 
