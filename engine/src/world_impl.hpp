@@ -416,10 +416,6 @@ struct World::Impl {
   // set (those inside it cancel: surfaceTension's sum), the loads and weight on
   // its nodes, and their tool contact forces when those are springs of the solve.
   Vec3 pullOnPinned(std::span<const int> nodes) const {
-    // The hybrid: what its coupled system (the centerline's clamped end among
-    // it) exerts on the clamped nodes; its loads and weight are in that solve.
-    if (localized && localized->kind() == tissue::LocalizedKind::kHybrid && !nodes.empty())
-      return localized->clampedPull(std::vector<int>(nodes.begin(), nodes.end()));
     Vec3 f = Vec3::Zero();
     const bool implicit_loads = tool_world && implicitContact();  // contact springs' forces are not in f_ext
     for (int i : nodes) {
@@ -483,7 +479,11 @@ struct World::Impl {
   }
   void readClampPulls() {
     for (tissue::SlidingClamp& k : clamps) {
-      k.tissue_pull_W = pullOnPinned(k.nodes);
+      // The hybrid: what its coupled system (the centerline's clamped end among
+      // it) exerts on the clamped nodes, a force pass over its regions and
+      // centerline; the surface springs at the pins would read the rebuilt
+      // wall's shape, not the forces of the solve.
+      k.tissue_pull_W = localized ? localized->clampedPull(k.nodes) : pullOnPinned(k.nodes);
       k.tissue_force = k.def.axis.dot(k.tissue_pull_W);
     }
   }
