@@ -457,10 +457,9 @@ struct LocalizedBody::Impl {
       if (sys.mode_offset >= 0) {
         // Ovalisation: amplitude nodes with the unsimulated ring's modal mass
         // (its inertia in changing shape), held where their centerline node
-        // is. Like the
-        // centerline, a node keeps the share of the stiffness that stands for
-        // the wall no region simulates, with a 1% floor so that a ring a
-        // region covers whole still has a defined amplitude.
+        // is. Like the centerline, a node keeps the share of the stiffness that
+        // stands for the wall no region simulates, with a 1% floor so that a
+        // ring a region covers whole still has a defined amplitude.
         const int mo = sys.mode_offset;
         for (int c = 0; c < nc; ++c) {
           sys.sub.pinned[mo + c] = sys.sub.pinned[o + c];
