@@ -313,10 +313,12 @@ int main(int argc, char** argv) {
     tissue::LocalizationDef every;
     every.simulate_all = true;
     const bench::LocalizedStatic all = bench::localizedStatic(tissue::LocalizedKind::kHybrid, mesh, surface, cal.fitted, loads, every);
-    for (std::size_t r = 0; r < std::size(kGroupRadii) + 4; ++r) {
-      // The sizes of the grid, then 2-5 mm again with the ovalisation.
-      const bool oval_row = r >= std::size(kGroupRadii);
-      const double radius = oval_row ? kGroupRadii[r - std::size(kGroupRadii)] : kGroupRadii[r];
+    // The sizes of the grid, then 2-5 mm again with the ovalisation.
+    std::vector<std::pair<double, bool>> rows;
+    for (double radius : kGroupRadii) rows.emplace_back(radius, false);
+    for (double radius : {2e-3, 3e-3, 4e-3, 5e-3}) rows.emplace_back(radius, true);
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      const auto [radius, oval_row] = rows[r];
       tissue::LocalizationDef d;
       d.initial_radius = radius;
       d.max_radius = std::max(d.max_radius, radius);

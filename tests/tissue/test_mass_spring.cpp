@@ -374,6 +374,34 @@ TEST(SectionSpring, FollowsTheSectionsRotationToFirstOrder) {
   }
 }
 
+// Every force component on the first `nodes` nodes at x is minus the elastic
+// energy's central difference.
+void expectForcesAreMinusTheEnergyGradient(const MassSpringModel& m, const Points3& x, const Points3& f, int nodes) {
+  const double eps = 1e-9;
+  for (int i = 0; i < nodes; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      Points3 plus = x, minus = x;
+      plus(c, i) += eps;
+      minus(c, i) -= eps;
+      const double fd = -(elasticEnergy(m, plus) - elasticEnergy(m, minus)) / (2 * eps);
+      EXPECT_NEAR(f(c, i), fd, 1e-6 * f.norm()) << "node " << i << " axis " << c;
+    }
+  }
+}
+
+// M + 0.5 C + 2 K at rest from the triplet assembly, the reference the block
+// system matrix is compared with.
+Eigen::MatrixXd tripletSystem(const MassSpringModel& m) {
+  std::vector<Eigen::Triplet<double>> t;
+  appendStiffness(m, m.rest_positions, 2.0, t);
+  appendDamping(m, m.rest_positions, 0.5, t);
+  for (int i = 0; i < m.nodeCount(); ++i)
+    for (int r = 0; r < 3; ++r) t.emplace_back(3 * i + r, 3 * i + r, m.mass[i]);
+  Eigen::SparseMatrix<double> A(3 * m.nodeCount(), 3 * m.nodeCount());
+  A.setFromTriplets(t.begin(), t.end());
+  return Eigen::MatrixXd(A);
+}
+
 // Forces are minus the energy's gradient, the forces on the three nodes sum to
 // zero (no net force on the body) and their moment about any point is zero to
 // first order in the stretch, the damping force follows the same Jacobian, and
@@ -388,16 +416,7 @@ TEST(SectionSpring, ForcesAreTheEnergyGradientAndBalance) {
     computeForces(m, x, v, f_ext, f);
     EXPECT_LT((f.col(0) + f.col(1) + f.col(2)).norm(), 1e-12 * f.norm());
     EXPECT_EQ(f.col(3).norm(), 0.0);
-    const double eps = 1e-9;
-    for (int i = 0; i < 3; ++i) {
-      for (int c = 0; c < 3; ++c) {
-        Points3 plus = x, minus = x;
-        plus(c, i) += eps;
-        minus(c, i) -= eps;
-        const double fd = -(elasticEnergy(m, plus) - elasticEnergy(m, minus)) / (2 * eps);
-        EXPECT_NEAR(f(c, i), fd, 1e-6 * f.norm()) << "node " << i << " axis " << c;
-      }
-    }
+    expectForcesAreMinusTheEnergyGradient(m, x, f, 3);
     // Damping: with x at rest and velocities v, the force is -c J^T (J v).
     Points3 vel = Points3::Zero(3, 4);
     for (int i = 0; i < 3; ++i) vel.col(i) = Vec3(d(rng), d(rng), d(rng)) * 1e3;
@@ -427,14 +446,8 @@ TEST(SectionSpring, SystemMatrixMatchesTheStiffnessTriplets) {
   m.springs.add(1, 2, 1e3, 1e-3, 0.0);  // something else in the pattern too
   detail::SystemMatrix system(m);
   system.assemble(m, m.rest_positions, 1.0, 0.5, 2.0);
-  std::vector<Eigen::Triplet<double>> t;
-  appendStiffness(m, m.rest_positions, 2.0, t);
-  appendDamping(m, m.rest_positions, 0.5, t);
-  for (int i = 0; i < m.nodeCount(); ++i)
-    for (int r = 0; r < 3; ++r) t.emplace_back(3 * i + r, 3 * i + r, m.mass[i]);
-  Eigen::SparseMatrix<double> A(3 * m.nodeCount(), 3 * m.nodeCount());
-  A.setFromTriplets(t.begin(), t.end());
-  EXPECT_LT((Eigen::MatrixXd(system.matrix()) - Eigen::MatrixXd(A)).norm(), 1e-12 * Eigen::MatrixXd(A).norm());
+  const Eigen::MatrixXd reference = tripletSystem(m);
+  EXPECT_LT((Eigen::MatrixXd(system.matrix()) - reference).norm(), 1e-12 * reference.norm());
 }
 
 TEST(SectionSpring, ValidateNamesTheBadSpring) {
@@ -512,29 +525,13 @@ TEST(SectionSpring, ModeNodesDeformTheSection) {
     for (int i = 0; i < 5; ++i) y.col(i) += Vec3(d(rng), d(rng), d(rng));
     computeForces(m, y, v, f_ext, f);
     EXPECT_EQ(f.col(5).norm(), 0.0);
-    const double eps = 1e-9;
-    for (int i = 0; i < 5; ++i) {
-      for (int c = 0; c < 3; ++c) {
-        Points3 plus = y, minus = y;
-        plus(c, i) += eps;
-        minus(c, i) -= eps;
-        const double fd = -(elasticEnergy(m, plus) - elasticEnergy(m, minus)) / (2 * eps);
-        EXPECT_NEAR(f(c, i), fd, 1e-6 * f.norm()) << "node " << i << " axis " << c;
-      }
-    }
+    expectForcesAreMinusTheEnergyGradient(m, y, f, 5);
   }
   MassSpringModel with_spring = m;
   with_spring.springs.add(1, 2, 1e3, 1e-3, 0.0);
   detail::SystemMatrix system(with_spring);
   system.assemble(with_spring, with_spring.rest_positions, 1.0, 0.5, 2.0);
-  std::vector<Eigen::Triplet<double>> t;
-  appendStiffness(with_spring, with_spring.rest_positions, 2.0, t);
-  appendDamping(with_spring, with_spring.rest_positions, 0.5, t);
-  for (int i = 0; i < with_spring.nodeCount(); ++i)
-    for (int r = 0; r < 3; ++r) t.emplace_back(3 * i + r, 3 * i + r, with_spring.mass[i]);
-  Eigen::SparseMatrix<double> A(3 * with_spring.nodeCount(), 3 * with_spring.nodeCount());
-  A.setFromTriplets(t.begin(), t.end());
-  const Eigen::MatrixXd dense(A);
+  const Eigen::MatrixXd dense = tripletSystem(with_spring);
   EXPECT_GT((dense.block<3, 3>(0, 9).norm()), 0.0);  // the wall point couples to a mode node
   EXPECT_LT((Eigen::MatrixXd(system.matrix()) - dense).norm(), 1e-12 * dense.norm());
   // The tension readout sees the spring from a mode node too.

@@ -144,6 +144,7 @@ struct LocalizedBody::Impl {
   int frames_since_check = 0;
   RegionReport report;
   bool dirty = false;  // the system stepping is stale (a cut, a new hold, a prestretch): rebuild before the solve
+  mutable Points3 pull_x, pull_f;  // clampedPull's scratch: read every step a sliding clamp rides the body
 
 
   Impl(const TriangleMesh& m, const MassSpringModel& s, LocalizedKind k, const CenterlineDef& c,
@@ -1076,11 +1077,12 @@ Vec3 LocalizedBody::clampedPull(const std::vector<int>& vertices) const {
   // Everything on a clamped node: its elements, its load and weight (the
   // unsimulated vertices' loads and mass ride on the centerline nodes), with
   // the clamped nodes where moveClamped has put them since the solve.
-  Points3 x = b.active.sub_state.x;
+  Points3& x = b.pull_x;
+  Points3& f = b.pull_f;
+  x = b.active.sub_state.x;
   for (int v : vertices)
     if (b.active.sub_of[v] >= 0) x.col(b.active.sub_of[v]) = b.X.col(v);
   for (int c : nodes) x.col(b.active.centerline_offset + c) = b.P.col(c);
-  Points3 f;
   computeForces(b.active.sub, x, b.active.sub_state.v, b.active.sub_state.f_ext, f);
   Vec3 pull = Vec3::Zero();
   for (int v : vertices)
