@@ -84,6 +84,25 @@ TEST(SlidingClampScene, HybridComesToRestWhereItsSpringCarriesTheLoad) {
   EXPECT_GE(on_clamp, 8);  // the clamped ring moved with it, rigidly
 }
 
+// Sliding under a steady load, the clamp reaches the speed its damping sets,
+// v = (F - F_f) / c, and reads the tissue's pull as the load: a rigidly
+// translating vessel's springs carry no damping force. The hybrid the same as
+// the surface model (its pull was once read with the clamped nodes at rest,
+// which turned the damping of the springs at the clamp into a drag along the slide).
+TEST(SlidingClampScene, SlidesAtTheSpeedItsDampingSetsOnBothModels) {
+  const std::string clamp = R"({"axis": [0, 0, 1], "mass": 0.005, "damping": 5.0, "friction": 0.02})";
+  const std::string hybrid = R"(, "model": "hybrid",
+      "centerline": {"stretch_stiffness": 2000, "bending_stiffness": 5000, "radial_stiffness": 0.05})";
+  for (const std::string& extra : {std::string(), hybrid}) {
+    World world = World::fromSceneJson(sceneJson(clamp, extra));
+    for (int k = 0; k < 400; ++k) ASSERT_TRUE(world.step()) << "step " << k;
+    const ClampReadout c = world.clamps()[0];
+    const double v = (0.05 - 0.02) / 5.0;
+    EXPECT_NEAR(c.speed, v, 0.01 * v) << (extra.empty() ? "surface" : "hybrid");
+    EXPECT_NEAR(c.tissue_force, 0.05, 5e-4) << (extra.empty() ? "surface" : "hybrid");
+  }
+}
+
 TEST(SlidingClampScene, BadInputNamesTheField) {
   auto where = [](const std::string& json) {
     try {

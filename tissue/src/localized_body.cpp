@@ -144,7 +144,7 @@ struct LocalizedBody::Impl {
   int frames_since_check = 0;
   RegionReport report;
   bool dirty = false;  // the system stepping is stale (a cut, a new hold, a prestretch): rebuild before the solve
-  mutable Points3 pull_x, pull_f;  // clampedPull's scratch: read every step a sliding clamp rides the body
+  mutable Points3 pull_x, pull_v, pull_f;  // clampedPull's scratch: read every step a sliding clamp rides the body
 
 
   Impl(const TriangleMesh& m, const MassSpringModel& s, LocalizedKind k, const CenterlineDef& c,
@@ -1076,17 +1076,27 @@ Vec3 LocalizedBody::clampedPull(const std::vector<int>& vertices) const {
   if (!b.active.integrator || b.active.sub.nodeCount() == 0) return Vec3::Zero();
   // Everything on a clamped node: its elements, its load and weight (the
   // unsimulated vertices' loads and mass ride on the centerline nodes), with
-  // the clamped nodes where moveClamped has put them since the solve.
+  // the clamped nodes where moveClamped has put them since the solve, and at
+  // the clamp's speed: the solve left them with zero velocity, which read the
+  // damping of every spring at the clamp as a drag along the slide.
   Points3& x = b.pull_x;
+  Points3& v = b.pull_v;
   Points3& f = b.pull_f;
   x = b.active.sub_state.x;
-  for (int v : vertices)
-    if (b.active.sub_of[v] >= 0) x.col(b.active.sub_of[v]) = b.X.col(v);
-  for (int c : nodes) x.col(b.active.centerline_offset + c) = b.P.col(c);
-  computeForces(b.active.sub, x, b.active.sub_state.v, b.active.sub_state.f_ext, f);
+  v = b.active.sub_state.v;
+  for (int i : vertices) {
+    if (b.active.sub_of[i] < 0) continue;
+    x.col(b.active.sub_of[i]) = b.X.col(i);
+    v.col(b.active.sub_of[i]) = b.V.col(i);
+  }
+  for (int c : nodes) {
+    x.col(b.active.centerline_offset + c) = b.P.col(c);
+    v.col(b.active.centerline_offset + c) = b.PV.col(c);
+  }
+  computeForces(b.active.sub, x, v, b.active.sub_state.f_ext, f);
   Vec3 pull = Vec3::Zero();
-  for (int v : vertices)
-    if (b.active.sub_of[v] >= 0) pull += f.col(b.active.sub_of[v]);
+  for (int i : vertices)
+    if (b.active.sub_of[i] >= 0) pull += f.col(b.active.sub_of[i]);
   for (int c : nodes) pull += f.col(b.active.centerline_offset + c);
   return pull;
 }
