@@ -187,16 +187,52 @@ struct World::Impl {
   std::optional<tissue::LocalizedBody> localized;
   tissue::CenterlineCalibration calibration;
 
+  // The centerline's fit against the full surface model. A mesh of several
+  // pieces (two vessel ends, each clamped at its far end) is fitted on its
+  // largest piece alone, as a cantilever, at the node spacing of the whole
+  // mesh's centerline: the stiffnesses are per segment, so they carry over to
+  // every piece of the same wall and spacing (a piece of another length or
+  // radius gets the largest one's).
+  tissue::CenterlineCalibration calibrateCenterline(int node_count) const {
+    std::vector<int> piece;
+    const int pieces = tissue::connectedComponents(mesh.vertexCount(), mesh.triangles, piece);
+    if (pieces <= 1) return tissue::calibrateCenterline(mesh, model, scene.tissue.localization, node_count);
+    std::vector<int> size(pieces, 0);
+    for (int k : piece) ++size[k];
+    const int largest = static_cast<int>(std::max_element(size.begin(), size.end()) - size.begin());
+    std::vector<int> index(mesh.vertexCount(), -1);
+    tissue::TriangleMesh part;
+    part.vertices.resize(3, size[largest]);
+    std::vector<std::uint8_t> pinned;
+    for (int v = 0, n = 0; v < mesh.vertexCount(); ++v) {
+      if (piece[v] != largest) continue;
+      index[v] = n;
+      part.vertices.col(n++) = mesh.vertices.col(v);
+      pinned.push_back(model.pinned[v]);
+    }
+    for (const Triangle& t : mesh.triangles)
+      if (index[t[0]] >= 0) part.triangles.push_back({index[t[0]], index[t[1]], index[t[2]]});
+    tissue::MassSpringModel part_model = tissue::buildSurfaceModel(part, scene.tissue.material, pinned, scene.gravity);
+    for (int k = 0; k < model.supports.size(); ++k)
+      if (index[model.supports.node[k]] >= 0) part_model.supports.add(index[model.supports.node[k]], model.supports.stiffness[k]);
+    const tissue::Centerline whole = tissue::buildCenterline(mesh, model.pinned, node_count);
+    const double extent = (part.vertices.transpose() * whole.axis).maxCoeff() - (part.vertices.transpose() * whole.axis).minCoeff();
+    const int part_nodes = std::max(2, static_cast<int>(std::lround(extent / whole.spacing)) + 1);
+    tissue::CenterlineCalibration fit = tissue::calibrateCenterline(part, part_model, scene.tissue.localization, part_nodes);
+    fit.fitted.node_count = whole.real_count;
+    return fit;
+  }
+
   void buildLocalized() {
     if (scene.tissue.model == ModelKind::kSurface) return;
     const bool hybrid = scene.tissue.model == ModelKind::kHybrid;
     tissue::CenterlineDef centerline = scene.tissue.centerline;
     if (hybrid && (centerline.stretch_stiffness == 0 || centerline.bending_stiffness == 0 || centerline.radial_stiffness == 0)) {
       try {
-        calibration = tissue::calibrateCenterline(mesh, model, scene.tissue.localization, centerline.node_count);
+        calibration = calibrateCenterline(centerline.node_count);
       } catch (const InputError& e) {
         throw InputError("/tissue/centerline", std::string("cannot calibrate (") + e.what() +
-                                                   "); clamp both ends or give stretch_, bending_ and radial_stiffness");
+                                                   "); clamp an end or give stretch_, bending_ and radial_stiffness");
       }
       if (centerline.stretch_stiffness == 0) centerline.stretch_stiffness = calibration.fitted.stretch_stiffness;
       if (centerline.bending_stiffness == 0) centerline.bending_stiffness = calibration.fitted.bending_stiffness;

@@ -162,6 +162,11 @@ TEST(TissueContactScene, OnLocalizedBodiesTheBlocksStopAndBalanceToo) {
     std::string json = sceneJson(boxes, R"(, "tissue_contact": {"stiffness": )" + std::to_string(kStiffness) +
                                              R"(, "margin": 0.0002})");
     json.replace(json.find(R"("pins")"), 0, R"("model": ")" + model + R"(", )");
+    // Boxes are not vessels: a piece of them has no clamped end along its
+    // centerline to calibrate against, so the hybrid's centerline is given.
+    if (model == "hybrid")
+      json.replace(json.find(R"("pins")"), 0,
+                   R"("centerline": {"stretch_stiffness": 1.0e4, "bending_stiffness": 3.0e4, "radial_stiffness": 0.05}, )");
     World world = World::fromSceneJson(json);
     double worst_overlap = 0.0, worst_defect = 0.0;
     for (int k = 0; k < 600; ++k) {

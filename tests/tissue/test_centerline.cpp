@@ -91,6 +91,34 @@ TEST(Centerline, BentIntoA20mmArcTheRebuiltSurfaceHasNoSeam) {
 
 // Binding a point anywhere on the rest line: the same as buildCenterline's,
 // and to one node alone with weight 0 (1 for the last node).
+// Two vessel ends apart along the axis (the suture scene's): the nodes keep
+// the rings' spacing across the gap, so every ring sits on a node, instead of
+// one node per distinct ring spread over the whole span (22 nodes at 1.19 mm).
+TEST(Centerline, TwoPiecesApartKeepOneNodePerRingAcrossTheGap) {
+  VesselDef def;
+  def.radius = 1.5e-3;
+  def.length = 10e-3;
+  def.rings = 11;
+  def.around = 12;
+  const TriangleMesh piece = makeVessel(def);
+  TriangleMesh two;
+  const int n = piece.vertexCount();
+  two.vertices.resize(3, 2 * n);
+  two.vertices.leftCols(n) = piece.vertices;
+  two.vertices.rightCols(n) = piece.vertices.colwise() + Vec3(0, 0, 15e-3);
+  two.triangles = piece.triangles;
+  for (const Triangle& t : piece.triangles) two.triangles.push_back({t[0] + n, t[1] + n, t[2] + n});
+  const Centerline line = buildCenterline(two, {}, 0);
+  EXPECT_EQ(line.real_count, 26);
+  EXPECT_NEAR(line.spacing, 1e-3, 1e-15);
+  for (int v = 0; v < two.vertexCount(); ++v) {
+    const double w = line.binding[v].weight;
+    EXPECT_TRUE(std::abs(w) < 1e-9 || std::abs(w - 1.0) < 1e-9) << "vertex " << v << " weight " << w;
+  }
+  // One piece alone: one node per ring, as before.
+  EXPECT_EQ(buildCenterline(piece, {}, 0).real_count, def.rings);
+}
+
 TEST(Centerline, BindToCenterlineAndToANode) {
   const VesselDef def;
   const TriangleMesh mesh = makeVessel(def);

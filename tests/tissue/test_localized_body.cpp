@@ -102,6 +102,60 @@ TEST(LocalizedBody, CalibrationFitsTheThreeTargets) {
   EXPECT_NEAR(c.fitted.stretch_stiffness / 8.8e3, 1.0, 0.5);
 }
 
+// A vessel end clamped at one end only (a piece of a transection, the suture
+// scene's ends) is fitted as a cantilever: stretch and bending loads on its free
+// end. On this short end (10 mm, r 1.5 mm) the clamped-clamped fit, whose span
+// bends mostly in shear and ovalisation, leaves the hybrid cantilever several
+// times too soft; the cantilever fit holds its free end within 20%.
+TEST(LocalizedBody, OneClampedEndIsCalibratedAsACantilever) {
+  VesselDef def;
+  def.radius = 1.5e-3;
+  def.length = 10e-3;
+  def.rings = 11;
+  def.around = 12;
+  const TriangleMesh mesh = makeVessel(def);
+  MaterialDef material;
+  material.youngs_modulus = 1e7;
+  auto clamped = [&](bool both) {
+    std::vector<std::uint8_t> pinned(mesh.vertexCount(), 0);
+    for (int i = 0; i < mesh.vertexCount(); ++i)
+      pinned[i] = mesh.vertices(2, i) < 1e-9 || (both && mesh.vertices(2, i) > def.length - 1e-9);
+    return buildSurfaceModel(mesh, material, pinned, Vec3::Zero());
+  };
+  const MassSpringModel cantilever = clamped(false);
+  const LocalizationDef regions = fixedRegions(3e-3);
+  const CenterlineCalibration fit = calibrateCenterline(mesh, cantilever, regions);
+  const CenterlineCalibration span_fit = calibrateCenterline(mesh, clamped(true), regions);
+  EXPECT_TRUE(fit.cantilever);
+  EXPECT_FALSE(span_fit.cantilever);
+  EXPECT_LT(std::abs(fit.stretch_residual), 1e-3);
+  EXPECT_LT(std::abs(fit.bending_residual), 0.2);
+  // Both fits' hybrids under the same free-end load: the free ring's mean lateral motion.
+  std::vector<int> ring;
+  for (int i = 0; i < mesh.vertexCount(); ++i)
+    if (mesh.vertices(2, i) > def.length - 1e-9) ring.push_back(i);
+  auto tip = [&](const CenterlineDef& centerline) {
+    LocalizedBody body(mesh, cantilever, LocalizedKind::kHybrid, centerline, regions, IntegratorDef{});
+    for (int i : ring) body.externalForces().col(i) = Vec3(0, 1e-3 / ring.size(), 0);
+    body.solveStatic(1e-11);
+    double y = 0.0;
+    for (int i : ring) y += body.positions()(1, i) / ring.size();
+    return y;
+  };
+  MassSpringState full = makeState(cantilever);
+  for (int i : ring) full.f_ext.col(i) = Vec3(0, 1e-3 / ring.size(), 0);
+  ASSERT_LT(solveStatic(cantilever, full, 1e-11), 1e-9);
+  double y_full = 0.0;
+  for (int i : ring) y_full += full.x(1, i) / ring.size();
+  const double with_fit = tip(fit.fitted) / y_full, with_span_fit = tip(span_fit.fitted) / y_full;
+  std::printf("cantilever: k_b %.4g N/m (clamped-clamped fit %.4g); free end / surface's: %.3f (with the clamped-clamped fit %.3f)\n",
+              fit.fitted.bending_stiffness, span_fit.fitted.bending_stiffness, with_fit, with_span_fit);
+  EXPECT_NEAR(with_fit, 1.0, 0.2);
+  EXPECT_GT(with_span_fit, 2.0);
+  // Nothing clamped: nothing to fit against.
+  EXPECT_THROW(calibrateCenterline(mesh, buildSurfaceModel(mesh, material, {}, Vec3::Zero()), regions), InputError);
+}
+
 TEST(LocalizedBody, LRMovesNothingOutsideItsRegion) {
   const Vessel& v = vessel();
   LocalizedBody lr(v.mesh, v.surface, LocalizedKind::kLR, {}, LocalizationDef{}, IntegratorDef{});

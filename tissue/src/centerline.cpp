@@ -23,10 +23,20 @@ Centerline buildCenterline(const TriangleMesh& mesh, const std::vector<std::uint
     std::vector<double> s_values;
     for (int i = 0; i < mesh.vertexCount(); ++i) s_values.push_back(mesh.vertices.col(i).dot(line.axis));
     std::sort(s_values.begin(), s_values.end());
-    int distinct = 1;
-    for (std::size_t k = 1; k < s_values.size(); ++k) distinct += s_values[k] - s_values[k - 1] > 1e-9 * (s1 - s0);
+    std::vector<double> gaps;  // between consecutive distinct axial coordinates
+    for (std::size_t k = 1; k < s_values.size(); ++k)
+      if (s_values[k] - s_values[k - 1] > 1e-9 * (s1 - s0)) gaps.push_back(s_values[k] - s_values[k - 1]);
+    const int distinct = static_cast<int>(gaps.size()) + 1;
     if (distinct <= mesh.vertexCount() / 4) {
       node_count = distinct;
+      // Pieces apart along the axis (two vessel ends): one node per ring
+      // spacing across the whole span, gap included, so the nodes stay on the
+      // rings; nodes in the gap carry no mass and are cut away (cutCenterline).
+      std::vector<double> sorted = gaps;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double ring_spacing = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
+      if (ring_spacing > 0 && *std::max_element(gaps.begin(), gaps.end()) > 1.5 * ring_spacing)
+        node_count = static_cast<int>(std::lround((s1 - s0) / ring_spacing)) + 1;
     } else {
       double edge_sum = 0.0;
       const std::vector<MeshEdge> edges = buildEdges(mesh);

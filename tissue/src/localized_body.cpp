@@ -1278,25 +1278,28 @@ std::vector<int> verticesNearPlane(const MassSpringModel& surface, const Vec3& a
   return out;
 }
 
-// A centerline alone (no surface), for the stretch and bending fits.
-MassSpringModel centerlineOnly(const Centerline& line, double k_stretch, double k_bend, bool pin_far_end) {
+// A centerline alone (no surface), for the stretch and bending fits, with
+// either end clamped (its node and ghost pinned, the ghost's bending spring on).
+MassSpringModel centerlineOnly(const Centerline& line, double k_stretch, double k_bend, bool pin_start, bool pin_end) {
   MassSpringModel m;
   const int n = line.nodeCount(), last = line.real_count - 1;
   m.mass.assign(n, 1e-6);
   m.drag.assign(n, 0.0);
   m.pinned.assign(n, 0);
   m.rest_positions = line.rest;
-  m.pinned[0] = 1;
-  if (line.ghost_start >= 0) m.pinned[line.ghost_start] = 1;
-  if (pin_far_end) {
+  if (pin_start) {
+    m.pinned[0] = 1;
+    if (line.ghost_start >= 0) m.pinned[line.ghost_start] = 1;
+  }
+  if (pin_end) {
     m.pinned[last] = 1;
     if (line.ghost_end >= 0) m.pinned[line.ghost_end] = 1;
   }
   for (int c = 0; c < last; ++c) m.springs.add(c, c + 1, k_stretch, line.spacing, 0.0);
   auto bend = [&](int a, int b, int c) { m.linear.add({a, b, c}, {1.0, -2.0, 1.0}, Vec3::Zero(), k_bend, 0.0); };
   for (int c = 1; c < last; ++c) bend(c - 1, c, c + 1);
-  if (line.ghost_start >= 0) bend(line.ghost_start, 0, 1);
-  if (pin_far_end && line.ghost_end >= 0) bend(last - 1, last, line.ghost_end);
+  if (pin_start && line.ghost_start >= 0) bend(line.ghost_start, 0, 1);
+  if (pin_end && line.ghost_end >= 0) bend(last - 1, last, line.ghost_end);
   return m;
 }
 
@@ -1323,37 +1326,59 @@ CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSp
   const Centerline line = buildCenterline(mesh, clamped_surface.pinned, node_count);
   const Vec3 axis = line.axis;
   const double s_lo = line.rest.col(0).dot(axis), s_hi = line.rest.col(line.real_count - 1).dot(axis);
-  const int mid = (line.real_count - 1) / 2;
+  const int mid = (line.real_count - 1) / 2, last = line.real_count - 1;
+  // An end is clamped when every vertex bound mostly to its node is pinned
+  // (buildCenterline then gives it a ghost node). Both clamped: the targets of
+  // a vessel held at both ends. One clamped (a vessel end, a piece of a
+  // transection): a cantilever's, loaded at the free end. A short cantilever
+  // bends mostly in bending and the clamped-clamped span mostly in shear and
+  // ovalisation, which the chain has no springs for, so each fit is only good
+  // for its own support (on the suture scene's 10 mm ends the clamped-clamped
+  // fit made the cantilever 3.3x too soft).
+  const bool clamped_lo = line.ghost_start >= 0, clamped_hi = line.ghost_end >= 0;
+  if (!clamped_lo && !clamped_hi) throw InputError("calibration", "the surface needs at least one end clamped");
+  out.cantilever = !(clamped_lo && clamped_hi);
+  // The end the stretch and (cantilever) bending loads go on, and its node.
+  const bool load_hi = clamped_lo;  // both clamped: the high end is freed for the stretch
+  const double s_free = load_hi ? s_hi : s_lo;
+  const int free_node = load_hi ? last : 0;
+  const double away = load_hi ? 1.0 : -1.0;  // along the axis, away from the clamp
 
-  // 1. Stretch: free the far end, pull its end vertices along the axis.
+  // 1. Stretch: the free end (both clamped: the far end freed) pulled along the axis.
   {
     MassSpringModel free_end = clamped_surface;
     std::vector<int> far;
-    for (int v = 0; v < free_end.nodeCount(); ++v) {
-      if (free_end.pinned[v] && free_end.rest_positions.col(v).dot(axis) > 0.5 * (s_lo + s_hi)) {
-        free_end.pinned[v] = 0;
-        far.push_back(v);
+    if (out.cantilever) {
+      far = verticesNearPlane(free_end, axis, s_free);
+    } else {
+      for (int v = 0; v < free_end.nodeCount(); ++v) {
+        if (free_end.pinned[v] && free_end.rest_positions.col(v).dot(axis) > 0.5 * (s_lo + s_hi)) {
+          free_end.pinned[v] = 0;
+          far.push_back(v);
+        }
       }
     }
-    if (far.empty()) throw InputError("calibration", "the surface needs both ends clamped");
+    if (far.empty()) throw InputError("calibration", "no vertex at the end to pull");
     MassSpringState st = makeState(free_end);
-    for (int v : far) st.f_ext.col(v) = (load / far.size()) * axis;
+    for (int v : far) st.f_ext.col(v) = (away * load / far.size()) * axis;
     tissue::solveStatic(free_end, st, 1e-11);
     double elongation = 0.0;
-    for (int v : far) elongation += (st.x.col(v) - free_end.rest_positions.col(v)).dot(axis) / far.size();
+    for (int v : far) elongation += away * (st.x.col(v) - free_end.rest_positions.col(v)).dot(axis) / far.size();
     out.full_stretch = elongation;
     out.fitted.stretch_stiffness = load * (line.real_count - 1) / elongation;
-    MassSpringModel chain = centerlineOnly(line, out.fitted.stretch_stiffness, 1.0, false);
+    MassSpringModel chain = centerlineOnly(line, out.fitted.stretch_stiffness, 1.0, clamped_lo, clamped_hi && out.cantilever);
     MassSpringState cs = makeState(chain);
-    cs.f_ext.col(line.real_count - 1) = load * axis;
+    cs.f_ext.col(free_node) = away * load * axis;
     tissue::solveStatic(chain, cs, 1e-12);
-    const double chain_elongation = (cs.x.col(line.real_count - 1) - chain.rest_positions.col(line.real_count - 1)).dot(axis);
+    const double chain_elongation = away * (cs.x.col(free_node) - chain.rest_positions.col(free_node)).dot(axis);
     out.stretch_residual = chain_elongation / elongation - 1.0;
   }
 
-  // 2. Bending: both ends clamped, a load across the mid-span ring.
+  // 2. Bending, a lateral load: both ends clamped, across the mid-span ring;
+  // a cantilever, across the free end's ring.
   const Vec3 lateral = axis.unitOrthogonal();
-  const std::vector<int> ring = verticesNearPlane(clamped_surface, axis, line.rest.col(mid).dot(axis));
+  const int bend_node = out.cantilever ? free_node : mid;
+  const std::vector<int> ring = verticesNearPlane(clamped_surface, axis, out.cantilever ? s_free : line.rest.col(mid).dot(axis));
   {
     MassSpringState st = makeState(clamped_surface);
     for (int v : ring) st.f_ext.col(v) = (-load / ring.size()) * lateral;
@@ -1367,11 +1392,11 @@ CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSp
     for (const SurfaceBinding& b : line.binding) radius += b.rest_offset.norm() / line.binding.size();
     double k = out.fitted.stretch_stiffness * radius * radius / (2.0 * line.spacing * line.spacing);
     for (int pass = 0; pass < 4; ++pass) {
-      MassSpringModel chain = centerlineOnly(line, out.fitted.stretch_stiffness, k, true);
+      MassSpringModel chain = centerlineOnly(line, out.fitted.stretch_stiffness, k, clamped_lo, clamped_hi);
       MassSpringState cs = makeState(chain);
-      cs.f_ext.col(mid) = -load * lateral;
+      cs.f_ext.col(bend_node) = -load * lateral;
       tissue::solveStatic(chain, cs, 1e-12);
-      const double chain_deflection = -(cs.x.col(mid) - chain.rest_positions.col(mid)).dot(lateral);
+      const double chain_deflection = -(cs.x.col(bend_node) - chain.rest_positions.col(bend_node)).dot(lateral);
       k *= chain_deflection / deflection;
     }
     out.fitted.bending_stiffness = k;

@@ -188,9 +188,12 @@ class LocalizedBody {
 //   bending: both ends clamped, a load on the mid-span ring -> bending_stiffness;
 //   indentation: a point load at mid-span along the inward normal -> radial_stiffness
 //     (bisection on the hybrid's indentation with its default region).
+// A surface clamped at one end only (a vessel end) is fitted as a cantilever:
+// the stretch and bending loads go on its free end ring.
 // Residuals are the hybrid's relative errors on the three targets afterwards.
 struct CenterlineCalibration {
   CenterlineDef fitted;
+  bool cantilever = false;  // one end clamped: the stretch and bending targets at the free end
   double stretch_residual = 0.0, bending_residual = 0.0, indentation_residual = 0.0;
   double full_stretch = 0.0, full_bending = 0.0, full_indentation = 0.0;  // m, targets
 };
