@@ -15,6 +15,7 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     finder_.emplace(w.mesh.triangles, w.model.nodeCount(), def_.proximity);
     topology_version_ = w.topology_version;
     previous_.clear();
+    held_normal_.clear();
   }
   finder_->find(w.state.x, previous_, contacts_);
   previous_ = contacts_;
@@ -22,11 +23,22 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   (void)dt;
   first_spring_ = w.contact_springs.size();
   pushing_.clear();
+  const int n = w.model.nodeCount();
+  held_normal_.resize(n, Vec3::Zero());
+  held_next_.assign(n, Vec3::Zero());
   for (std::size_t k = 0; k < contacts_.size(); ++k) {
     const collision::TissueContact& c = contacts_[k];
+    Vec3 normal = c.normal_W;
+    double depth = c.depth;
+    const Vec3& held = held_normal_[c.vertex];
+    if (held.squaredNorm() > 0.0 && held.dot(normal) > kHoldNormalCos) {
+      normal = held;
+      depth = normal.dot(c.point_W - w.state.x.col(c.vertex));
+    }
     // Only pairs that push at the start of the step: a spring is two-sided within
     // its step, and one inside the margin would pull the parts together.
-    if (!(c.depth > 0.0)) continue;
+    if (!(depth > 0.0)) continue;
+    held_next_[c.vertex] = normal;
     const Triangle& t = w.mesh.triangles[c.triangle];
     // Gap n . (p_T(x) - x_V), the depth at the start of the step (the
     // barycentric point is the closest one then). The tissue receives
@@ -34,12 +46,13 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     tissue::ContactSpring spring;
     spring.nodes = {t[0], t[1], t[2], c.vertex};
     spring.weights = {c.barycentric[0], c.barycentric[1], c.barycentric[2], -1.0};
-    spring.normal_W = c.normal_W;
+    spring.normal_W = normal;
     spring.offset = 0.0;
     spring.stiffness = def_.stiffness;
     w.contact_springs.push_back(spring);
     pushing_.push_back(static_cast<int>(k));
   }
+  std::swap(held_normal_, held_next_);
   out_.contacts = static_cast<int>(contacts_.size());
   out_.pushing = static_cast<int>(pushing_.size());
   out_.us = microsecondsSince(t0);

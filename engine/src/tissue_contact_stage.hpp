@@ -8,6 +8,13 @@
 //             back, and the springs are taken out of World::Impl::contact_springs,
 //             so the tools' readouts never see them.
 //
+// A pair that keeps pushing keeps its normal from step to step (within 25 degrees of
+// the triangle's present one; past that, or once it stops pushing, it takes the new
+// one): the normal is not in the solve's tangent, so one re-taken every step from the
+// start-of-step triangle fed its tilt back a step late, and two caps pressed together
+// chattered sideways with period 2 (0.4 um on suture.json; on the hybrid body the
+// chatter grew until the caps slid past each other).
+//
 // One spring per pair, on both sides at once: gap g = n . (sum_j b_j p_j - p_V), nodes
 // (t0, t1, t2, V), weights w = (b0, b1, b2, -1). The weights sum to zero, so the force
 // on V and the forces on the triangle's nodes are equal and opposite to round-off
@@ -45,6 +52,10 @@ class TissueContactStage {
   std::uint64_t topology_version_ = 0;
   std::vector<collision::TissueContact> contacts_, previous_;
   std::vector<int> pushing_;   // index into contacts_ of each spring
+  // Per vertex: the normal its pushing spring had last step (zero: it pushed
+  // none), kept while the pair persists (see add()).
+  std::vector<Vec3> held_normal_, held_next_;
+  static constexpr double kHoldNormalCos = 0.906;  // cos 25 degrees
   std::size_t first_spring_ = 0;  // where this stage's springs start in contact_springs
   TissueContactReadout out_;
 };
