@@ -77,6 +77,67 @@ struct RegionSystem {
   int mode_offset = -1;  // hybrid with ovalisation: the first mode node (one per centerline node), else -1
   std::vector<std::pair<int, int>> radial;  // (linear spring index, surface vertex)
   std::vector<ContactSpring> sub_springs;   // this step's contact springs on sub-system nodes
+  std::uint64_t generation = 0;             // which build this is (LocalizedBody::Impl::systems_built)
+};
+
+// The elements of a region system that act on a given set of its nodes (a
+// sliding clamp's), as a model of the same nodes: a force pass over it gives
+// those nodes' forces for the cost of their few elements, not the system's.
+// Indices map each kept element back to the system's, whose per-step
+// parameters (radial offsets) are copied in before each use.
+struct NodeForceModel {
+  std::uint64_t generation = 0;
+  std::vector<int> nodes;  // sorted sub-system nodes it is for
+  MassSpringModel model;
+  std::vector<int> linear_of;
+  void build(const MassSpringModel& sub, std::uint64_t gen, std::vector<int> for_nodes) {
+    generation = gen;
+    nodes = std::move(for_nodes);
+    std::vector<std::uint8_t> on(sub.nodeCount(), 0);
+    for (int k : nodes) on[k] = 1;
+    auto touches = [&](auto&& list) {
+      for (int k : list)
+        if (k >= 0 && on[k]) return true;
+      return false;
+    };
+    model = MassSpringModel{};
+    model.mass = sub.mass;
+    model.drag = sub.drag;
+    model.pinned = sub.pinned;
+    model.gravity = sub.gravity;
+    model.rest_positions = sub.rest_positions;
+    model.allow_massless = sub.allow_massless;
+    for (int e = 0; e < sub.supports.size(); ++e)
+      if (on[sub.supports.node[e]]) model.supports.add(sub.supports.node[e], sub.supports.stiffness[e]);
+    const SpringSet& sp = sub.springs;
+    for (int e = 0; e < sp.size(); ++e)
+      if (on[sp.i[e]] || on[sp.j[e]]) model.springs.add(sp.i[e], sp.j[e], sp.stiffness[e], sp.rest_length[e], sp.damping[e]);
+    const BendingSet& bs = sub.bending;
+    for (std::size_t e = 0; e < bs.nodes.size(); ++e) {
+      if (!touches(bs.nodes[e])) continue;
+      model.bending.nodes.push_back(bs.nodes[e]);
+      model.bending.stiffness.push_back(bs.stiffness[e]);
+      model.bending.rest_angle.push_back(bs.rest_angle[e]);
+      model.bending.damping.push_back(bs.damping[e]);
+    }
+    const LinearSpringSet& ls = sub.linear;
+    linear_of.clear();
+    for (std::size_t e = 0; e < ls.nodes.size(); ++e) {
+      if (!touches(ls.nodes[e])) continue;
+      model.linear.add(ls.nodes[e], ls.coefficients[e], ls.offset[e], ls.stiffness[e], ls.damping[e]);
+      linear_of.push_back(static_cast<int>(e));
+    }
+    const SectionSpringSet& ss = sub.sections;
+    for (int e = 0; e < ss.size(); ++e) {
+      const auto& n = ss.nodes[e];
+      if (!touches(n)) continue;
+      model.sections.add({n[0], n[1], n[2]}, ss.weight[e], ss.offset[e], ss.coupling[e], ss.stiffness[e], ss.damping[e],
+                         {n[3], n[4]}, ss.mode_shape[e]);
+    }
+  }
+  void refresh(const MassSpringModel& sub) {
+    for (std::size_t k = 0; k < linear_of.size(); ++k) model.linear.offset[k] = sub.linear.offset[linear_of[k]];
+  }
 };
 
 // A region change spread over frames (LocalizationDef::change_budget_us):
@@ -145,6 +206,8 @@ struct LocalizedBody::Impl {
   RegionReport report;
   bool dirty = false;  // the system stepping is stale (a cut, a new hold, a prestretch): rebuild before the solve
   mutable Points3 pull_x, pull_v, pull_f;  // clampedPull's scratch: read every step a sliding clamp rides the body
+  mutable std::vector<NodeForceModel> pull_models;  // clampedPull's, one per clamp seen on the active system
+  mutable std::uint64_t systems_built = 0;
 
 
   Impl(const TriangleMesh& m, const MassSpringModel& s, LocalizedKind k, const CenterlineDef& c,
@@ -319,6 +382,7 @@ struct LocalizedBody::Impl {
   // The sub-model of the region `vertices` plus the held and re-shaping
   // ones, its maps and a state sized for it (gather fills it).
   void buildSystem(const std::vector<int>& vertices, RegionSystem& sys) const {
+    sys.generation = ++systems_built;
     sys.in_region.assign(surface.nodeCount(), 0);
     sys.in_sub.assign(surface.nodeCount(), 0);
     sys.region.clear();
@@ -1082,22 +1146,37 @@ Vec3 LocalizedBody::clampedPull(const std::vector<int>& vertices) const {
   Points3& x = b.pull_x;
   Points3& v = b.pull_v;
   Points3& f = b.pull_f;
-  x = b.active.sub_state.x;
-  v = b.active.sub_state.v;
+  const RegionSystem& sys = b.active;
+  std::vector<int> on;  // the clamped nodes in the system
+  for (int i : vertices)
+    if (sys.sub_of[i] >= 0) on.push_back(sys.sub_of[i]);
+  for (int c : nodes) on.push_back(sys.centerline_offset + c);
+  std::sort(on.begin(), on.end());
+  // Only the clamped nodes' elements: a pass over the whole system for a
+  // handful of nodes was 14% of the hybrid suture scene's step (two clamps).
+  NodeForceModel* pm = nullptr;
+  for (NodeForceModel& m : b.pull_models)
+    if (m.generation == sys.generation && m.nodes == on) pm = &m;
+  if (!pm) {
+    std::erase_if(b.pull_models, [&](const NodeForceModel& m) { return m.generation != sys.generation; });
+    pm = &b.pull_models.emplace_back();
+    pm->build(sys.sub, sys.generation, on);
+  }
+  pm->refresh(sys.sub);
+  x = sys.sub_state.x;
+  v = sys.sub_state.v;
   for (int i : vertices) {
-    if (b.active.sub_of[i] < 0) continue;
-    x.col(b.active.sub_of[i]) = b.X.col(i);
-    v.col(b.active.sub_of[i]) = b.V.col(i);
+    if (sys.sub_of[i] < 0) continue;
+    x.col(sys.sub_of[i]) = b.X.col(i);
+    v.col(sys.sub_of[i]) = b.V.col(i);
   }
   for (int c : nodes) {
-    x.col(b.active.centerline_offset + c) = b.P.col(c);
-    v.col(b.active.centerline_offset + c) = b.PV.col(c);
+    x.col(sys.centerline_offset + c) = b.P.col(c);
+    v.col(sys.centerline_offset + c) = b.PV.col(c);
   }
-  computeForces(b.active.sub, x, v, b.active.sub_state.f_ext, f);
+  computeForces(pm->model, x, v, sys.sub_state.f_ext, f);
   Vec3 pull = Vec3::Zero();
-  for (int i : vertices)
-    if (b.active.sub_of[i] >= 0) pull += f.col(b.active.sub_of[i]);
-  for (int c : nodes) pull += f.col(b.active.centerline_offset + c);
+  for (int k : on) pull += f.col(k);
   return pull;
 }
 
