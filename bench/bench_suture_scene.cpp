@@ -184,7 +184,7 @@ DetectionTimes threadDetection(const ThreadSnapshots& snap) {
 
 int main(int argc, char** argv) {
   const int runs = argc > 1 ? std::max(1, std::atoi(argv[1])) : 3;
-  std::vector<double> base, thread_med, thread_p99, scene_med, scene_p99, lr_med, lr_p99, lr_solve;
+  std::vector<double> base, thread_med, thread_p99, scene_med, scene_p99, lr_med, lr_p99, lr_solve, hy_med, hy_p99, hy_solve;
   std::map<std::string, std::vector<double>> stage_med, stage_p99;
   std::vector<double> detect_med, detect_p99;
   const ThreadSnapshots snapshots = recordHundredLinkScene();
@@ -201,6 +201,12 @@ int main(int argc, char** argv) {
     lr_med.push_back(quantile(lr.total, 0.5));
     lr_p99.push_back(quantile(lr.total, 0.99));
     lr_solve.push_back(quantile(lr.stages.at("solve"), 0.5));
+    // And on the hybrid body: the same regions, the centerline calibrated at
+    // build, the ends on sliding clamps, the caps closing.
+    const SceneTimes hy = sceneSteps("suture_hybrid.json");
+    hy_med.push_back(quantile(hy.total, 0.5));
+    hy_p99.push_back(quantile(hy.total, 0.99));
+    hy_solve.push_back(quantile(hy.stages.at("solve"), 0.5));
     scene_med.push_back(quantile(sc.total, 0.5));
     scene_p99.push_back(quantile(sc.total, 0.99));
     for (const auto& [name, v] : sc.stages) {
@@ -214,9 +220,10 @@ int main(int argc, char** argv) {
     steps_with_contact = dt.steps_with_contact;
     counts = dt;
     std::printf("run %d: baseline %.2f us, thread %.2f us, scene step %.1f us (p99 %.1f us), LR scene step %.1f us "
-                "(p99 %.1f us), thread-tissue detection (100 links) %.2f us (p99 %.2f us)\n",
+                "(p99 %.1f us), hybrid scene step %.1f us (p99 %.1f us), thread-tissue detection (100 links) %.2f us "
+                "(p99 %.2f us)\n",
                 r + 1, base.back(), thread_med.back(), scene_med.back(), scene_p99.back(), lr_med.back(), lr_p99.back(),
-                detect_med.back(), detect_p99.back());
+                hy_med.back(), hy_p99.back(), detect_med.back(), detect_p99.back());
   }
   std::printf("thread-tissue detection per step (mean): %.1f (chunk, patch) pairs, %.1f link-triangle box hits, "
               "%.1f kernels, %.1f contacts\n",
@@ -235,6 +242,10 @@ int main(int argc, char** argv) {
   std::printf("| suture_lr scene (LR, fixed 3 mm regions at the punctures), full World::step | %.1f | %.1f | %.1f |\n",
               quantile(lr_med, 0.5), quantile(lr_p99, 0.5), quantile(lr_med, 0.5) / b);
   std::printf("| suture_lr scene stage `solve` | %.2f | | %.2f |\n", quantile(lr_solve, 0.5), quantile(lr_solve, 0.5) / b);
+  std::printf("| suture_hybrid scene (hybrid, fixed 3 mm regions, sliding clamps, the ends closing), full World::step "
+              "| %.1f | %.1f | %.1f |\n",
+              quantile(hy_med, 0.5), quantile(hy_p99, 0.5), quantile(hy_med, 0.5) / b);
+  std::printf("| suture_hybrid scene stage `solve` | %.2f | | %.2f |\n", quantile(hy_solve, 0.5), quantile(hy_solve, 0.5) / b);
   for (const auto& [name, v] : stage_med)
     std::printf("| scene stage `%s` | %.2f | %.2f | %.2f |\n", name.c_str(), quantile(v, 0.5), quantile(stage_p99[name], 0.5),
                 quantile(v, 0.5) / b);

@@ -246,6 +246,54 @@ TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
   for (const Sample& s : run.samples) EXPECT_LT(s.third_law.norm(), 1e-9) << "t = " << s.t;
 }
 
+// assets/scenes/suture_hybrid.json: the whole stitch on the hybrid body, 3 mm
+// regions at the needle's contacts and the punctures, the centerline calibrated
+// when the world is built (on one end alone, as a cantilever), the ends on
+// sliding clamps. Four piercings within one step of the threshold, the clamps
+// still until the knot seats, then end B slides, the caps touch and stay
+// pressed, and the force never falls. (It ends at 4.6 s: past about 0.45 N the
+// hybrid's caps slip sideways past each other, docs/suture.md.)
+TEST(SutureScene, OnTheHybridBodyTheWholeStitchClosesTheEnds) {
+  const std::string path = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture_hybrid.json";
+  const SceneRun run = runScene(loadSceneFile(path).duration, path);
+  EXPECT_EQ(count(run, EventKind::kPiercing), 4);
+  EXPECT_EQ(count(run, EventKind::kKnotSeated), 1);
+  EXPECT_EQ(count(run, EventKind::kSolverNotConverged), 0);
+  const std::vector<int> k = piercingSteps(run);
+  ASSERT_EQ(k.size(), 4u);
+  for (int i : k) {
+    const double increment = run.samples[i].tip_tension - run.samples[i - 1].tip_tension;
+    std::printf("hybrid: piercing at t = %.3f s, T = %.4f N (increment %.4f N)\n", run.samples[i].t,
+                run.samples[i].tip_tension, increment);
+    EXPECT_GT(run.samples[i].tip_tension, kThreshold);
+    EXPECT_LE(run.samples[i].tip_tension - kThreshold, increment);
+  }
+  std::size_t seat = 0;
+  while (seat < run.samples.size() && !run.samples[seat].knot_seated) ++seat;
+  ASSERT_LT(seat + 100, run.samples.size());
+  for (std::size_t i = 0; i < seat; ++i) {
+    ASSERT_EQ(run.samples[i].travel_a, 0.0) << "t = " << run.samples[i].t;
+    ASSERT_EQ(run.samples[i].travel_b, 0.0) << "t = " << run.samples[i].t;
+  }
+  for (std::size_t i = seat + 2; i < run.samples.size(); ++i)
+    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
+  std::size_t touch = seat;
+  while (touch < run.samples.size() && run.samples[touch].contact_pairs == 0) ++touch;
+  ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
+  EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
+  EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
+  for (std::size_t i = touch; i < run.samples.size(); ++i) {
+    EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
+    EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
+  }
+  const Sample& last = run.samples.back();
+  std::printf("hybrid: knot seated at %.3f s, caps touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n",
+              run.samples[seat].t, run.samples[touch].t, 1e3 * (last.travel_a - last.travel_b), last.feedback);
+  EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);
+  EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.1);
+  for (const Sample& s : run.samples) EXPECT_LE(s.third_law.norm(), 2.0 * s.residual + 1e-9) << "t = " << s.t;
+}
+
 // Thread-tissue contact is on by default and reported through World::suture();
 // "tissue_contact": false turns it off (no detection, nothing reported). Both runs
 // make the first two punctures in the first second.
