@@ -119,11 +119,31 @@ void SutureStage::detectThreadContacts(World::Impl& w, const Points3& x_W, std::
       }
     }
   }
-  // Within a step only the thread moves between detections (the response's passes).
+  // Within a step only the thread moves between detections (the response's
+  // passes move a few free runs): a re-detection queries the links that moved
+  // and keeps the rest of the last one's contacts, which a full query would
+  // find again (same tissue, same links). It was 0.8 of a query a step on
+  // suture_lr.json, most of it the taut span's counted crossings.
+  const bool again = tissue_queried_ && detected_x_W_.cols() == x_W.cols();
+  query_mask_ = thread_mask_;
+  if (again) {
+    for (int k = 0; k < links; ++k)
+      if (x_W.col(k) == detected_x_W_.col(k) && x_W.col(k + 1) == detected_x_W_.col(k + 1)) query_mask_[k] = 1;
+  }
   thread_collision_.query(*w.collision_world, w.state.x, w.mesh.triangles,
-                          {x_W, thread_model_->thread_radius, thread_mask_}, thread_out_, tissue_queried_);
+                          {x_W, thread_model_->thread_radius, query_mask_}, thread_out_, tissue_queried_);
   tissue_queried_ = true;
   thread_detect_s_ += thread_out_.profile.seconds;
+  if (again) {
+    for (const collision::ThreadContact& c : detected_)
+      if (query_mask_[c.link] && !thread_mask_[c.link]) thread_out_.contacts.push_back(c);
+    std::sort(thread_out_.contacts.begin(), thread_out_.contacts.end(),
+              [](const collision::ThreadContact& a, const collision::ThreadContact& b) {
+                return a.link != b.link ? a.link < b.link : a.triangle < b.triangle;
+              });
+  }
+  detected_x_W_ = x_W;
+  detected_ = thread_out_.contacts;
   out.swap(thread_out_.contacts);  // buffers trade places: no allocation once both have grown
 }
 

@@ -79,6 +79,11 @@ class SutureStage {
   std::vector<Vec3> hole_points_W_;        // every tissue puncture, start of step
   double thread_detect_s_ = 0.0;           // this step's detection time
   bool tissue_queried_ = false;            // this step's tissue already given to the detector
+  // The last detection this step: the thread it saw and what it found, so a
+  // re-detection (the response's passes) queries only the links that moved.
+  Points3 detected_x_W_;
+  std::vector<collision::ThreadContact> detected_;
+  std::vector<std::uint8_t> query_mask_;
 
   SutureReadout out_;
   std::vector<Event> scratch_events_;
