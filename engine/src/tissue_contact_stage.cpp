@@ -24,21 +24,21 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   first_spring_ = w.contact_springs.size();
   pushing_.clear();
   const int n = w.model.nodeCount();
-  held_normal_.resize(n, Vec3::Zero());
-  held_next_.assign(n, Vec3::Zero());
+  held_normal_.resize(n);
+  held_next_.assign(n, HeldNormal{});
   for (std::size_t k = 0; k < contacts_.size(); ++k) {
     const collision::TissueContact& c = contacts_[k];
     Vec3 normal = c.normal_W;
     double depth = c.depth;
-    const Vec3& held = held_normal_[c.vertex];
-    if (held.squaredNorm() > 0.0 && held.dot(normal) > kHoldNormalCos) {
-      normal = held;
+    const HeldNormal& held = held_normal_[c.vertex];
+    if (held.part == c.triangle_component && held.normal_W.dot(normal) > kHoldNormalCos) {
+      normal = held.normal_W;
       depth = normal.dot(c.point_W - w.state.x.col(c.vertex));
     }
     // Only pairs that push at the start of the step: a spring is two-sided within
     // its step, and one inside the margin would pull the parts together.
     if (!(depth > 0.0)) continue;
-    held_next_[c.vertex] = normal;
+    held_next_[c.vertex] = {normal, c.triangle_component};
     const Triangle& t = w.mesh.triangles[c.triangle];
     // Gap n . (p_T(x) - x_V), the depth at the start of the step (the
     // barycentric point is the closest one then). The tissue receives

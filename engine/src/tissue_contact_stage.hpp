@@ -52,9 +52,13 @@ class TissueContactStage {
   std::uint64_t topology_version_ = 0;
   std::vector<collision::TissueContact> contacts_, previous_;
   std::vector<int> pushing_;   // index into contacts_ of each spring
-  // Per vertex: the normal its pushing spring had last step (zero: it pushed
-  // none), kept while the pair persists (see add()).
-  std::vector<Vec3> held_normal_, held_next_;
+  // Per vertex: the normal its pushing spring had last step against a part
+  // (zero: it pushed none), kept while the pair persists (see add()).
+  struct HeldNormal {
+    Vec3 normal_W = Vec3::Zero();
+    int part = -1;  // the triangle's component
+  };
+  std::vector<HeldNormal> held_normal_, held_next_;
   static constexpr double kHoldNormalCos = 0.906;  // cos 25 degrees
   std::size_t first_spring_ = 0;  // where this stage's springs start in contact_springs
   TissueContactReadout out_;

@@ -1,4 +1,5 @@
 #include <sutura/tissue/centerline.hpp>
+#include <sutura/tissue/incision.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -32,10 +33,13 @@ Centerline buildCenterline(const TriangleMesh& mesh, const std::vector<std::uint
       // Pieces apart along the axis (two vessel ends): one node per ring
       // spacing across the whole span, gap included, so the nodes stay on the
       // rings; nodes in the gap carry no mass and are cut away (cutCenterline).
+      // One piece keeps one node per ring, however its rings are spaced.
       std::vector<double> sorted = gaps;
       std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
       const double ring_spacing = sorted.empty() ? 0.0 : sorted[sorted.size() / 2];
-      if (ring_spacing > 0 && *std::max_element(gaps.begin(), gaps.end()) > 1.5 * ring_spacing)
+      std::vector<int> piece;
+      if (ring_spacing > 0 && *std::max_element(gaps.begin(), gaps.end()) > 1.5 * ring_spacing &&
+          connectedComponents(mesh.vertexCount(), mesh.triangles, piece) > 1)
         node_count = static_cast<int>(std::lround((s1 - s0) / ring_spacing)) + 1;
     } else {
       double edge_sum = 0.0;

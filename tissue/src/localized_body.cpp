@@ -207,6 +207,7 @@ struct LocalizedBody::Impl {
   bool dirty = false;  // the system stepping is stale (a cut, a new hold, a prestretch): rebuild before the solve
   mutable Points3 pull_x, pull_v, pull_f;  // clampedPull's scratch: read every step a sliding clamp rides the body
   mutable std::vector<NodeForceModel> pull_models;  // clampedPull's, one per clamp seen on the active system
+  mutable std::vector<int> pull_nodes;
   mutable std::uint64_t systems_built = 0;
 
 
@@ -1147,7 +1148,8 @@ Vec3 LocalizedBody::clampedPull(const std::vector<int>& vertices) const {
   Points3& v = b.pull_v;
   Points3& f = b.pull_f;
   const RegionSystem& sys = b.active;
-  std::vector<int> on;  // the clamped nodes in the system
+  std::vector<int>& on = b.pull_nodes;  // the clamped nodes in the system
+  on.clear();
   for (int i : vertices)
     if (sys.sub_of[i] >= 0) on.push_back(sys.sub_of[i]);
   for (int c : nodes) on.push_back(sys.centerline_offset + c);
