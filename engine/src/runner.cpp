@@ -181,6 +181,16 @@ RunSummary runScene(const SceneDef& scene, const RunOptions& options) {
                       {"max", *std::max_element(values.begin(), values.end())}};
     }
     out["wall_stage_us"] = stages;
+    if (const std::optional<tissue::CenterlineCalibration> c = world.centerlineCalibration()) {
+      out["centerline_calibration"] = {{"node_count", c->fitted.node_count},
+                                       {"stretch_stiffness_N_per_m", c->fitted.stretch_stiffness},
+                                       {"bending_stiffness_N_per_m", c->fitted.bending_stiffness},
+                                       {"radial_stiffness_N_per_m", c->fitted.radial_stiffness},
+                                       {"cantilever", c->cantilever},
+                                       {"residual", {{"stretch", c->stretch_residual},
+                                                     {"bending", c->bending_residual},
+                                                     {"indentation", c->indentation_residual}}}};
+    }
     if (scene.suture) {
       const SutureReadout r = world.suture();
       out["thread_contact"] = {{"taut_contact_steps", r.thread_taut_contact_steps},

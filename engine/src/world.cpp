@@ -106,6 +106,7 @@ bool World::step(double dt) {
 }
 
 bool World::halted() const { return impl_->halted; }
+std::optional<tissue::CenterlineCalibration> World::centerlineCalibration() const { return impl_->calibration; }
 double World::time() const { return impl_->state.time; }
 std::int64_t World::stepCount() const { return impl_->steps; }
 

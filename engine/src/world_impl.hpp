@@ -185,7 +185,7 @@ struct World::Impl {
   // LR and hybrid scenes simulate through a LocalizedBody; the surface model
   // above stays the constant description of the wall.
   std::optional<tissue::LocalizedBody> localized;
-  tissue::CenterlineCalibration calibration;
+  std::optional<tissue::CenterlineCalibration> calibration;  // made at build (hybrid, a stiffness left 0)
 
   // The centerline's fit against the full surface model. A mesh of several
   // pieces (two vessel ends, each clamped at its far end) is fitted on its
@@ -234,10 +234,10 @@ struct World::Impl {
         throw InputError("/tissue/centerline", std::string("cannot calibrate (") + e.what() +
                                                    "); clamp an end or give stretch_, bending_ and radial_stiffness");
       }
-      if (centerline.stretch_stiffness == 0) centerline.stretch_stiffness = calibration.fitted.stretch_stiffness;
-      if (centerline.bending_stiffness == 0) centerline.bending_stiffness = calibration.fitted.bending_stiffness;
-      if (centerline.radial_stiffness == 0) centerline.radial_stiffness = calibration.fitted.radial_stiffness;
-      centerline.node_count = calibration.fitted.node_count;
+      if (centerline.stretch_stiffness == 0) centerline.stretch_stiffness = calibration->fitted.stretch_stiffness;
+      if (centerline.bending_stiffness == 0) centerline.bending_stiffness = calibration->fitted.bending_stiffness;
+      if (centerline.radial_stiffness == 0) centerline.radial_stiffness = calibration->fitted.radial_stiffness;
+      centerline.node_count = calibration->fitted.node_count;
     }
     localized.emplace(mesh, model, hybrid ? tissue::LocalizedKind::kHybrid : tissue::LocalizedKind::kLR, centerline,
                       scene.tissue.localization, scene.tissue.integrator);

@@ -1,8 +1,10 @@
 #include <sutura/engine/runner.hpp>
+#include <sutura/engine/world.hpp>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdlib>
 #include <sys/wait.h>
 #include <filesystem>
@@ -76,6 +78,34 @@ TEST(Runner, WritesTraceSummaryAndMesh) {
   EXPECT_TRUE(summary["events"].is_array());
   EXPECT_TRUE(fs::exists(s.mesh_path));
   EXPECT_GT(fs::file_size(s.mesh_path), 1000u);
+}
+
+// A hybrid scene that leaves its centerline to the world reports the fit in
+// summary.json (and World::centerlineCalibration); one that gives it does not.
+TEST(Runner, SummaryCarriesTheCenterlineCalibrationMadeAtBuild) {
+  std::string hybrid = kScene;
+  hybrid.replace(hybrid.find(R"("pins")"), 0, R"("model": "hybrid", )");
+  const fs::path dir = freshDir("runner_calibration");
+  const RunSummary s = runScene(parseScene(hybrid), {dir.string(), nullptr});
+  std::ifstream summary_file(s.summary_path);
+  const nlohmann::json summary = nlohmann::json::parse(summary_file);
+  ASSERT_TRUE(summary.contains("centerline_calibration"));
+  const nlohmann::json& c = summary["centerline_calibration"];
+  EXPECT_EQ(c["node_count"], 15);  // one node per ring
+  EXPECT_GT(c["stretch_stiffness_N_per_m"].get<double>(), 0.0);
+  EXPECT_GT(c["bending_stiffness_N_per_m"].get<double>(), 0.0);
+  EXPECT_GT(c["radial_stiffness_N_per_m"].get<double>(), 0.0);
+  EXPECT_FALSE(c["cantilever"].get<bool>());  // both ends pinned
+  EXPECT_LT(std::abs(c["residual"]["stretch"].get<double>()), 1e-3);
+  const World world = World::fromSceneJson(hybrid);
+  ASSERT_TRUE(world.centerlineCalibration().has_value());
+  EXPECT_EQ(world.centerlineCalibration()->fitted.stretch_stiffness, c["stretch_stiffness_N_per_m"].get<double>());
+  // Given stiffnesses: nothing fitted, nothing reported.
+  std::string given = hybrid;
+  given.replace(given.find(R"("pins")"), 0,
+                R"("centerline": {"stretch_stiffness": 1e4, "bending_stiffness": 3e4, "radial_stiffness": 0.05}, )");
+  EXPECT_FALSE(World::fromSceneJson(given).centerlineCalibration().has_value());
+  EXPECT_FALSE(World::fromSceneJson(kScene).centerlineCalibration().has_value());
 }
 
 TEST(Runner, SameSceneTwiceGivesIdenticalTracesApartFromTiming) {

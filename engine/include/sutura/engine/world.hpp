@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -184,6 +185,11 @@ class World {
   std::vector<ClampReadout> clamps() const;  // one per sliding clamp, in pin order
   CutReadout cutting() const;
   double totalMass() const;  // kg, of the tissue (cuts conserve it)
+  // Hybrid scenes that left a centerline stiffness at 0: the fit the world
+  // made when it was built (tissue::calibrateCenterline; a mesh of several
+  // pieces on its largest piece, docs/hybrid.md). Empty otherwise.
+  // The stiffnesses the scene gave stay as given; `fitted` holds the fit's.
+  std::optional<tissue::CenterlineCalibration> centerlineCalibration() const;
   RenderData renderData() const;
   // LR and hybrid: the surface vertices simulated now (sorted), and those a cut
   // keeps simulated until they settle; both empty for the surface model.
