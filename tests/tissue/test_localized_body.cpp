@@ -152,6 +152,13 @@ TEST(LocalizedBody, OneClampedEndIsCalibratedAsACantilever) {
               fit.fitted.bending_stiffness, span_fit.fitted.bending_stiffness, with_fit, with_span_fit);
   EXPECT_NEAR(with_fit, 1.0, 0.2);
   EXPECT_GT(with_span_fit, 2.0);
+  // The wall's weight is a load, not a stiffness: the fit ignores gravity.
+  MassSpringModel heavy = cantilever;
+  heavy.gravity = Vec3(0, -9.81, 0);
+  const CenterlineCalibration heavy_fit = calibrateCenterline(mesh, heavy, regions);
+  EXPECT_EQ(heavy_fit.fitted.stretch_stiffness, fit.fitted.stretch_stiffness);
+  EXPECT_EQ(heavy_fit.fitted.bending_stiffness, fit.fitted.bending_stiffness);
+  EXPECT_EQ(heavy_fit.fitted.radial_stiffness, fit.fitted.radial_stiffness);
   // Nothing clamped: nothing to fit against.
   EXPECT_THROW(calibrateCenterline(mesh, buildSurfaceModel(mesh, material, {}, Vec3::Zero()), regions), InputError);
 }

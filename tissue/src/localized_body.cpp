@@ -1384,6 +1384,12 @@ MassSpringModel centerlineOnly(const Centerline& line, double k_stretch, double 
   return m;
 }
 
+MassSpringModel withoutGravity(const MassSpringModel& surface) {
+  MassSpringModel m = surface;
+  m.gravity = Vec3::Zero();
+  return m;
+}
+
 // The indentation target's vertex: on the mid-span ring, furthest along the
 // axis's first orthogonal; and its inward normal.
 std::pair<int, Vec3> indentationProbe(const TriangleMesh& mesh, const MassSpringModel& surface, const Centerline& line) {
@@ -1401,9 +1407,12 @@ std::pair<int, Vec3> indentationProbe(const TriangleMesh& mesh, const MassSpring
 
 }  // namespace
 
-CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSpringModel& clamped_surface,
+CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSpringModel& given_surface,
                                           const LocalizationDef& localization, int node_count, double load) {
   CenterlineCalibration out;
+  // The targets are stiffnesses: each is a load's deflection from rest, so the
+  // fit runs without gravity (a wall's own weight would add its sag to them).
+  const MassSpringModel clamped_surface = withoutGravity(given_surface);
   const Centerline line = buildCenterline(mesh, clamped_surface.pinned, node_count);
   const Vec3 axis = line.axis;
   const double s_lo = line.rest.col(0).dot(axis), s_hi = line.rest.col(line.real_count - 1).dot(axis);
@@ -1528,9 +1537,10 @@ CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSp
   return out;
 }
 
-OvalisationFit fitOvalisation(const TriangleMesh& mesh, const MassSpringModel& clamped_surface, int node_count,
+OvalisationFit fitOvalisation(const TriangleMesh& mesh, const MassSpringModel& given_surface, int node_count,
                               double load) {
   if (!(load > 0) || !std::isfinite(load)) throw InputError("fitOvalisation.load", "must be finite and > 0");
+  const MassSpringModel clamped_surface = withoutGravity(given_surface);  // as calibrateCenterline
   const Centerline line = buildCenterline(mesh, clamped_surface.pinned, node_count);
   const int nc = line.real_count;
   const auto [probe, inward] = indentationProbe(mesh, clamped_surface, line);
