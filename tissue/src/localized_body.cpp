@@ -1423,8 +1423,8 @@ CenterlineCalibration calibrateCenterline(const TriangleMesh& mesh, const MassSp
   // transection): a cantilever's, loaded at the free end. A short cantilever
   // bends mostly in bending and the clamped-clamped span mostly in shear and
   // ovalisation, which the chain has no springs for, so each fit is only good
-  // for its own support (on the suture scene's 10 mm ends the clamped-clamped
-  // fit made the cantilever 3.3x too soft).
+  // for its own support (on a 10 mm, r 1.5 mm end the clamped-clamped fit
+  // left the hybrid's free end 4.3x too soft: OneClampedEndIsCalibratedAsACantilever).
   const bool clamped_lo = line.ghost_start >= 0, clamped_hi = line.ghost_end >= 0;
   if (!clamped_lo && !clamped_hi) throw InputError("calibration", "the surface needs at least one end clamped");
   out.cantilever = !(clamped_lo && clamped_hi);
