@@ -19,6 +19,7 @@ const char* toString(EventKind kind) {
     case EventKind::kKnotSeated: return "knot_seated";
     case EventKind::kToolReleased: return "tool_released";
     case EventKind::kToolGrasped: return "tool_grasped";
+    case EventKind::kPeriodTwo: return "period_two";
     case EventKind::kTopologyChanged: return "topology_changed";
   }
   return "unknown";

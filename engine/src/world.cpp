@@ -100,7 +100,30 @@ bool World::step(double dt) {
     e.detail = report.failure + ", relative residual " + std::to_string(report.residual_relative);
     w.events.push_back(std::move(e));
   }
-  if (report.stable) ++w.steps;
+  if (report.stable) {
+    // Period-2 cycles are reported, not left silent: the watch looks at the
+    // simulated vertices (the region on LR and hybrid bodies).
+    const std::uint64_t version =
+        w.topology_version * 1000003u + (w.localized ? static_cast<std::uint64_t>(w.localized->regionReport().rebuilds) : 0u);
+    if (version != w.watched_version) {
+      w.period_two.restart();
+      w.watched_version = version;
+    }
+    double amplitude = 0.0;
+    const std::vector<int> none;
+    const std::vector<int>& watched = w.localized ? w.localized->regionVertices() : none;
+    if (w.period_two.observe(w.state.x, watched, !w.localized, amplitude)) {
+      Event e;
+      e.time = t_end;
+      e.kind = EventKind::kPeriodTwo;
+      e.detail = "the simulated tissue has alternated step to step for " + std::to_string(PeriodTwoWatch::kWindow) +
+                 " steps (projected change " + std::to_string(amplitude) + " m a step) instead of moving: a period-2 cycle (" +
+                 tissue::toString(w.scene.tissue.integrator.kind) +
+                 "; a lagged tangent or a stiff contact; implicit_euler or more substeps usually end it)";
+      w.events.push_back(std::move(e));
+    }
+    ++w.steps;
+  }
   w.profile.total_us = microsecondsSince(t0);
   return report.stable;
 }

@@ -151,6 +151,70 @@ inline double loadFactor(const LoadDef& def, double t) {
 
 using namespace world_detail;
 
+// Watches for a period-2 cycle: the simulated vertices' positions projected on
+// fixed pseudo-random signs per coordinate give one number a step; in a
+// period-2 cycle its step-to-step change flips sign every step while its
+// two-step change stays small. Over the last kWindow steps: at least
+// kWindow - 4 flips, every change over kFloor, and the mean two-step change
+// under a quarter of the mean one-step change. Reported once, re-armed after
+// kRearm quiet steps. Costs one pass over the simulated vertices (the region
+// on LR and hybrid bodies), no per-vertex history.
+class PeriodTwoWatch {
+ public:
+  static constexpr int kWindow = 20;
+  static constexpr double kFloor = 1e-8;  // m, of the projection's step change
+  static constexpr int kRearm = 200;
+
+  // Returns true when a cycle is first seen; `amplitude` the mean step change (m).
+  bool observe(const Points3& x, std::span<const int> vertices, bool all, double& amplitude) {
+    double s = 0.0;
+    auto add = [&](int i) {
+      const std::uint32_t h = static_cast<std::uint32_t>(i) * 2654435761u;
+      s += ((h >> 29) & 1 ? x(0, i) : -x(0, i)) + ((h >> 30) & 1 ? x(1, i) : -x(1, i)) + ((h >> 31) & 1 ? x(2, i) : -x(2, i));
+    };
+    if (all) {
+      for (int i = 0; i < x.cols(); ++i) add(i);
+    } else {
+      for (int i : vertices) add(i);
+    }
+    if (static_cast<int>(history_.size()) == kWindow) history_.erase(history_.begin());
+    history_.push_back(s);
+    const bool cycling = cyclingNow(amplitude);
+    quiet_ = cycling ? 0 : quiet_ + 1;
+    if (cycling && armed_) {
+      armed_ = false;
+      return true;
+    }
+    if (quiet_ >= kRearm) armed_ = true;
+    return false;
+  }
+  // A new set of simulated vertices (a region change, a cut): the projection jumps.
+  void restart() { history_.clear(); }
+
+ private:
+  bool cyclingNow(double& amplitude) const {
+    if (static_cast<int>(history_.size()) < kWindow) return false;
+    int flips = 0;
+    double one = 0.0, two = 0.0;
+    for (int k = 1; k < kWindow; ++k) {
+      const double d = history_[k] - history_[k - 1];
+      if (!(std::abs(d) > kFloor)) return false;
+      one += std::abs(d);
+      if (k >= 2) {
+        flips += d * (history_[k - 1] - history_[k - 2]) < 0.0;
+        two += std::abs(history_[k] - history_[k - 2]);
+      }
+    }
+    one /= kWindow - 1;
+    two /= kWindow - 2;
+    amplitude = one;
+    return flips >= kWindow - 4 && two < 0.25 * one;
+  }
+  std::vector<double> history_;
+  bool armed_ = true;
+  int quiet_ = 0;
+};
+
 struct World::Impl {
   SceneDef scene;
   tissue::TriangleMesh mesh;
@@ -186,6 +250,8 @@ struct World::Impl {
   // above stays the constant description of the wall.
   std::optional<tissue::LocalizedBody> localized;
   std::optional<tissue::CenterlineCalibration> calibration;  // made at build (hybrid, a stiffness left 0)
+  PeriodTwoWatch period_two;
+  std::uint64_t watched_version = 0;  // the region / topology the watch's history belongs to
 
   // The centerline's fit against the full surface model. A mesh of several
   // pieces (two vessel ends, each clamped at its far end) is fitted on its

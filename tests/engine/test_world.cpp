@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 namespace sutura {
 namespace {
@@ -101,6 +103,38 @@ TEST(World, ExplicitStepOverTheLimitIsReportedNotNaN) {
   EXPECT_TRUE(std::isfinite(world.kineticEnergy()));
   EXPECT_TRUE(world.renderData().positions->allFinite());
   EXPECT_FALSE(world.step());  // halted worlds do not advance
+}
+
+// A period-2 cycle is reported, not left silent: 20 mN outward on this small
+// vessel under fast implicit at one substep (its rest matrix lags the dented
+// wall's tangent) alternates step to step and stays 7% short of the static
+// state; one kPeriodTwo event says so. Two substeps or implicit Euler settle,
+// with no event.
+TEST(World, PeriodTwoCycleIsReportedOnce) {
+  const std::string load = R"([{"target": "vertex_normal", "vertex": 90, "force": 0.02}])";
+  auto run = [&](const std::string& integrator, double* displacement) {
+    World world = World::fromSceneJson(smallScene(load, integrator));
+    std::vector<Event> cycles;
+    for (int k = 0; k < 400; ++k) {
+      EXPECT_TRUE(world.step()) << integrator << " step " << k;
+      for (Event& e : world.takeEvents())
+        if (e.kind == EventKind::kPeriodTwo) cycles.push_back(std::move(e));
+    }
+    *displacement = world.maxDisplacement();
+    return cycles;
+  };
+  double cycling = 0.0, settled = 0.0, implicit = 0.0;
+  const std::vector<Event> one = run(R"({"kind": "fast_implicit"})", &cycling);
+  ASSERT_EQ(one.size(), 1u);
+  EXPECT_LT(one[0].time, 0.1);
+  EXPECT_NE(one[0].detail.find("fast_implicit"), std::string::npos) << one[0].detail;
+  EXPECT_STREQ(toString(EventKind::kPeriodTwo), "period_two");
+  EXPECT_TRUE(run(R"({"kind": "fast_implicit", "substeps": 2})", &settled).empty());
+  EXPECT_TRUE(run(R"({"kind": "implicit_euler"})", &implicit).empty());
+  std::printf("max displacement: fast implicit x1 %.4f mm (cycling), x2 %.4f mm, implicit Euler %.4f mm\n", cycling * 1e3,
+              settled * 1e3, implicit * 1e3);
+  EXPECT_NEAR(settled, implicit, 0.01 * implicit);
+  EXPECT_LT(cycling, 0.97 * implicit);  // the cycle is not the answer
 }
 
 TEST(World, BadInputNamesTheField) {

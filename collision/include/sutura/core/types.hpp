@@ -75,6 +75,7 @@ enum class EventKind : std::uint8_t {
   kTopologyChanged,   // mesh edited; a remap table was produced
   kToolReleased,      // the hand let go of a tool: it moves freely
   kToolGrasped,       // the hand took a tool (again) where it was
+  kPeriodTwo,         // the simulated tissue alternates step to step (a period-2 cycle, not motion)
 };
 
 const char* toString(EventKind kind);
