@@ -23,22 +23,22 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   (void)dt;
   first_spring_ = w.contact_springs.size();
   pushing_.clear();
-  const int n = w.model.nodeCount();
-  held_normal_.resize(n);
-  held_next_.assign(n, HeldNormal{});
+  held_next_.clear();
   for (std::size_t k = 0; k < contacts_.size(); ++k) {
     const collision::TissueContact& c = contacts_[k];
     Vec3 normal = c.normal_W;
     double depth = c.depth;
-    const HeldNormal& held = held_normal_[c.vertex];
-    if (held.part == c.triangle_component && held.normal_W.dot(normal) > kHoldNormalCos) {
-      normal = held.normal_W;
+    const HeldNormal key{c.vertex, c.triangle_component};
+    const auto held = std::lower_bound(held_normal_.begin(), held_normal_.end(), key);
+    if (held != held_normal_.end() && held->vertex == key.vertex && held->part == key.part &&
+        held->normal_W.dot(normal) > kHoldNormalCos) {
+      normal = held->normal_W;
       depth = normal.dot(c.point_W - w.state.x.col(c.vertex));
     }
     // Only pairs that push at the start of the step: a spring is two-sided within
     // its step, and one inside the margin would pull the parts together.
     if (!(depth > 0.0)) continue;
-    held_next_[c.vertex] = {normal, c.triangle_component};
+    held_next_.push_back({c.vertex, c.triangle_component, normal});
     const Triangle& t = w.mesh.triangles[c.triangle];
     // Gap n . (p_T(x) - x_V), the depth at the start of the step (the
     // barycentric point is the closest one then). The tissue receives
@@ -52,6 +52,7 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     w.contact_springs.push_back(spring);
     pushing_.push_back(static_cast<int>(k));
   }
+  std::sort(held_next_.begin(), held_next_.end());
   std::swap(held_normal_, held_next_);
   out_.contacts = static_cast<int>(contacts_.size());
   out_.pushing = static_cast<int>(pushing_.size());

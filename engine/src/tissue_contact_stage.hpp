@@ -52,11 +52,14 @@ class TissueContactStage {
   std::uint64_t topology_version_ = 0;
   std::vector<collision::TissueContact> contacts_, previous_;
   std::vector<int> pushing_;   // index into contacts_ of each spring
-  // Per vertex: the normal its pushing spring had last step against a part
-  // (zero: it pushed none), kept while the pair persists (see add()).
+  // The normals the pushing springs had last step, one per (vertex, part),
+  // sorted: kept while the pair persists (see add()). As many as pushed, not
+  // one per vertex, so the stage's cost stays with its contacts.
   struct HeldNormal {
-    Vec3 normal_W = Vec3::Zero();
+    int vertex = -1;
     int part = -1;  // the triangle's component
+    Vec3 normal_W = Vec3::Zero();
+    bool operator<(const HeldNormal& o) const { return vertex != o.vertex ? vertex < o.vertex : part < o.part; }
   };
   std::vector<HeldNormal> held_normal_, held_next_;
   static constexpr double kHoldNormalCos = 0.906;  // cos 25 degrees
