@@ -103,11 +103,11 @@ bool World::step(double dt) {
   if (report.stable) {
     // Period-2 cycles are reported, not left silent: the watch looks at the
     // simulated vertices (the region on LR and hybrid bodies).
-    const std::uint64_t version =
-        w.topology_version * 1000003u + (w.localized ? static_cast<std::uint64_t>(w.localized->regionReport().rebuilds) : 0u);
-    if (version != w.watched_version) {
+    const int rebuilds = w.localized ? w.localized->regionReport().rebuilds : 0;
+    if (w.topology_version != w.watched_topology || rebuilds != w.watched_rebuilds) {
       w.period_two.restart();
-      w.watched_version = version;
+      w.watched_topology = w.topology_version;
+      w.watched_rebuilds = rebuilds;
     }
     double amplitude = 0.0;
     const std::vector<int> none;

@@ -251,7 +251,9 @@ struct World::Impl {
   std::optional<tissue::LocalizedBody> localized;
   std::optional<tissue::CenterlineCalibration> calibration;  // made at build (hybrid, a stiffness left 0)
   PeriodTwoWatch period_two;
-  std::uint64_t watched_version = 0;  // the region / topology the watch's history belongs to
+  // The mesh and region the watch's history belongs to (a cut or a region change restarts it).
+  std::uint64_t watched_topology = 0;
+  int watched_rebuilds = -1;
 
   // The centerline's fit against the full surface model. A mesh of several
   // pieces (two vessel ends, each clamped at its far end) is fitted on its
