@@ -107,6 +107,54 @@ int count(const SceneRun& run, EventKind kind) {
   return static_cast<int>(std::count_if(run.events.begin(), run.events.end(), [&](const Event& e) { return e.kind == kind; }));
 }
 
+// Each piercing within one step's force increment above the threshold.
+void expectPiercingsWithinOneStep(const SceneRun& run, const char* model) {
+  const std::vector<int> k = piercingSteps(run);
+  ASSERT_EQ(k.size(), 4u);
+  for (int i : k) {
+    const double increment = run.samples[i].tip_tension - run.samples[i - 1].tip_tension;
+    std::printf("%s: piercing at t = %.3f s, T = %.4f N (increment %.4f N)\n", model, run.samples[i].t,
+                run.samples[i].tip_tension, increment);
+    EXPECT_GT(run.samples[i].tip_tension, kThreshold);
+    EXPECT_LE(run.samples[i].tip_tension - kThreshold, increment);
+  }
+}
+
+std::size_t seatStep(const SceneRun& run) {
+  std::size_t seat = 0;
+  while (seat < run.samples.size() && !run.samples[seat].knot_seated) ++seat;
+  return seat;
+}
+
+// Fig 9's end on sliding clamps: the clamps still until the knot seats, the force
+// never falling after it, the caps closing from > 4.9 mm to touching and staying
+// pressed (not through each other: the contact's depth bound), the clamps' travel
+// closing the gap, and the pull rising against the contact.
+void expectTheEndsClose(const SceneRun& run, const char* model) {
+  const std::size_t seat = seatStep(run);
+  ASSERT_LT(seat + 100, run.samples.size());
+  for (std::size_t i = 0; i < seat; ++i) {
+    ASSERT_EQ(run.samples[i].travel_a, 0.0) << "t = " << run.samples[i].t;
+    ASSERT_EQ(run.samples[i].travel_b, 0.0) << "t = " << run.samples[i].t;
+  }
+  for (std::size_t i = seat + 2; i < run.samples.size(); ++i)
+    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
+  std::size_t touch = seat;
+  while (touch < run.samples.size() && run.samples[touch].contact_pairs == 0) ++touch;
+  ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
+  EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
+  EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
+  for (std::size_t i = touch; i < run.samples.size(); ++i) {
+    EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
+    EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
+  }
+  const Sample& last = run.samples.back();
+  std::printf("%s: knot seated at %.3f s, caps touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n", model,
+              run.samples[seat].t, run.samples[touch].t, 1e3 * (last.travel_a - last.travel_b), last.feedback);
+  EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);
+  EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.1);
+}
+
 // Four punctures (in and out of each closed end), each pierced once, each handed to the
 // thread once the tail passed it, and the knot seated.
 TEST(SutureScene, PiercesFourTimesHandsEachToTheThreadAndSeatsTheKnot) {
@@ -176,31 +224,9 @@ TEST(SutureScene, SlidingPlateauAtTheSlidingThreshold) {
 // monotonically all the way, then keeps rising against the contact.
 TEST(SutureScene, FinalRiseIsMonotoneAsTheEndsCloseUntilTheyTouch) {
   const SceneRun& run = fullRun();
-  std::size_t seat = 0;
-  while (seat < run.samples.size() && !run.samples[seat].knot_seated) ++seat;
-  ASSERT_LT(seat + 100, run.samples.size());
-  for (std::size_t i = 0; i < seat; ++i) {
-    ASSERT_EQ(run.samples[i].travel_a, 0.0) << "t = " << run.samples[i].t;
-    ASSERT_EQ(run.samples[i].travel_b, 0.0) << "t = " << run.samples[i].t;
-  }
-  for (std::size_t i = seat + 2; i < run.samples.size(); ++i)
-    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
-  // The 5 mm gap between the caps closes and they touch, and stay touching.
-  std::size_t touch = seat;
-  while (touch < run.samples.size() && run.samples[touch].contact_pairs == 0) ++touch;
-  ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
-  EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
-  EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
-  for (std::size_t i = touch; i < run.samples.size(); ++i) {
-    EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
-    // Pressed together, not through each other: the contact's depth bound.
-    EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
-  }
-  const Sample& last = run.samples.back();
-  EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);  // the clamps' travel closed the gap
-  EXPECT_LT(last.gap, run.samples[seat].gap - 4.5e-3);
-  // After touching, the pull keeps rising against the contact.
-  EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.1);
+  expectTheEndsClose(run, "surface");
+  // The bites on the two ends closed with the caps.
+  EXPECT_LT(run.samples.back().gap, run.samples[seatStep(run)].gap - 4.5e-3);
 }
 
 // Newton's third law between thread and tissue: the massless thread's loads on the
@@ -232,15 +258,7 @@ TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
   const SceneRun run = runScene(loadSceneFile(path).duration, path);
   EXPECT_EQ(count(run, EventKind::kPiercing), 4);
   EXPECT_EQ(count(run, EventKind::kKnotSeated), 1);
-  const std::vector<int> k = piercingSteps(run);
-  ASSERT_EQ(k.size(), 4u);
-  for (int i : k) {
-    const double increment = run.samples[i].tip_tension - run.samples[i - 1].tip_tension;
-    std::printf("LR: piercing at t = %.3f s, T = %.4f N (increment %.4f N)\n", run.samples[i].t, run.samples[i].tip_tension,
-                increment);
-    EXPECT_GT(run.samples[i].tip_tension, kThreshold);
-    EXPECT_LE(run.samples[i].tip_tension - kThreshold, increment);
-  }
+  expectPiercingsWithinOneStep(run, "LR");
   EXPECT_EQ(run.samples.back().thread_punctures, 4);
   EXPECT_TRUE(run.samples.back().knot_seated);
   for (const Sample& s : run.samples) EXPECT_LT(s.third_law.norm(), 1e-9) << "t = " << s.t;
@@ -259,38 +277,8 @@ TEST(SutureScene, OnTheHybridBodyTheWholeStitchClosesTheEnds) {
   EXPECT_EQ(count(run, EventKind::kPiercing), 4);
   EXPECT_EQ(count(run, EventKind::kKnotSeated), 1);
   EXPECT_EQ(count(run, EventKind::kSolverNotConverged), 0);
-  const std::vector<int> k = piercingSteps(run);
-  ASSERT_EQ(k.size(), 4u);
-  for (int i : k) {
-    const double increment = run.samples[i].tip_tension - run.samples[i - 1].tip_tension;
-    std::printf("hybrid: piercing at t = %.3f s, T = %.4f N (increment %.4f N)\n", run.samples[i].t,
-                run.samples[i].tip_tension, increment);
-    EXPECT_GT(run.samples[i].tip_tension, kThreshold);
-    EXPECT_LE(run.samples[i].tip_tension - kThreshold, increment);
-  }
-  std::size_t seat = 0;
-  while (seat < run.samples.size() && !run.samples[seat].knot_seated) ++seat;
-  ASSERT_LT(seat + 100, run.samples.size());
-  for (std::size_t i = 0; i < seat; ++i) {
-    ASSERT_EQ(run.samples[i].travel_a, 0.0) << "t = " << run.samples[i].t;
-    ASSERT_EQ(run.samples[i].travel_b, 0.0) << "t = " << run.samples[i].t;
-  }
-  for (std::size_t i = seat + 2; i < run.samples.size(); ++i)
-    EXPECT_GE(run.samples[i].feedback, run.samples[i - 1].feedback - 1e-9) << "t = " << run.samples[i].t;
-  std::size_t touch = seat;
-  while (touch < run.samples.size() && run.samples[touch].contact_pairs == 0) ++touch;
-  ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
-  EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
-  EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
-  for (std::size_t i = touch; i < run.samples.size(); ++i) {
-    EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
-    EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
-  }
-  const Sample& last = run.samples.back();
-  std::printf("hybrid: knot seated at %.3f s, caps touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n",
-              run.samples[seat].t, run.samples[touch].t, 1e3 * (last.travel_a - last.travel_b), last.feedback);
-  EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);
-  EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.1);
+  expectPiercingsWithinOneStep(run, "hybrid");
+  expectTheEndsClose(run, "hybrid");
   for (const Sample& s : run.samples) EXPECT_LE(s.third_law.norm(), 2.0 * s.residual + 1e-9) << "t = " << s.t;
 }
 
