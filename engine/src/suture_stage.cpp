@@ -153,13 +153,20 @@ void SutureStage::prepare(World::Impl& w) {
 }
 
 void SutureStage::load(World::Impl& w, double dt) {
-  // Holds are springs inside the implicit solve; the lagged mode has no springs.
-  std::vector<tissue::ContactSpring> holds;
-  std::vector<int> hold_feature;
-  tissue::applyShaftForces(def_, piercing_, w.state.x, w.state.v, views_, w.state.f_ext, holds, hold_feature);
-  if (w.implicitContact()) {
-    w.contact_springs.insert(w.contact_springs.end(), holds.begin(), holds.end());
-    w.spring_feature.insert(w.spring_feature.end(), hold_feature.begin(), hold_feature.end());
+  // Holds and friction are springs inside the implicit solve; the lagged mode has
+  // no springs (no holds, and explicit friction).
+  holds_.clear();
+  hold_feature_.clear();
+  friction_.clear();
+  const bool implicit = w.implicitContact();
+  tissue::applyShaftForces(def_, piercing_, w.state.x, w.state.v, views_, dt, w.state.f_ext, holds_, hold_feature_,
+                           implicit ? &friction_ : nullptr);
+  if (implicit) {
+    w.contact_springs.insert(w.contact_springs.end(), holds_.begin(), holds_.end());
+    w.spring_feature.insert(w.spring_feature.end(), hold_feature_.begin(), hold_feature_.end());
+    friction_first_ = w.contact_springs.size();
+    friction_dt_ = dt;
+    w.contact_springs.insert(w.contact_springs.end(), friction_.begin(), friction_.end());
   }
 
   out_.thread_on_tissue_W.setZero();
@@ -229,6 +236,12 @@ void SutureStage::handOver(World::Impl& w) {
     w.events.push_back(std::move(e));
     it = pending_.erase(it);
   }
+}
+
+void SutureStage::takeFriction(World::Impl& w, bool stable) {
+  if (!w.implicitContact()) return;
+  if (stable) tissue::readShaftFriction(piercing_, friction_, w.state.x, friction_dt_);
+  w.contact_springs.resize(friction_first_);
 }
 
 void SutureStage::finish(World::Impl& w) {

@@ -14,6 +14,10 @@
 //              puncture left out) and the thread's free nodes are kept out of the
 //              wall; the detection is timed into Profile stage "thread_collision"
 //              (which is also inside "suture": world.cpp times load() as a whole).
+//   takeFriction(): right after the solve. The shaft friction's springs (implicit
+//              contact mode: saturating springs appended after the holds, so the
+//              solve takes the friction at the step's end) are read at the new
+//              positions and taken back out before the contact readout.
 //   finish():  after the solve. Piercing checks on the new positions; punctures the
 //              tail passed are handed to the thread; readouts and next step's tool loads.
 #pragma once
@@ -40,6 +44,7 @@ class SutureStage {
   void carryReleasedNeedles(World::Impl& w);
   void prepare(World::Impl& w);
   void load(World::Impl& w, double dt);
+  void takeFriction(World::Impl& w, bool stable);
   void finish(World::Impl& w);
 
   SutureReadout readout() const;
@@ -57,6 +62,10 @@ class SutureStage {
   std::vector<int> needle_slot_;               // per needle: index into World::Impl::tool_slots
   std::vector<std::vector<Vec3>> shaft_W_;     // per needle: centre line, tail to tip
   std::vector<tissue::ShaftView> views_;
+  std::vector<tissue::ContactSpring> holds_, friction_;  // this step's, storage kept
+  std::vector<int> hold_feature_;
+  std::size_t friction_first_ = 0;             // where friction_ starts in World::Impl::contact_springs
+  double friction_dt_ = 0.0;                   // the step friction_ was made for, s
   struct StuckPoint {
     int puncture = -1;
     Vec3 p_TQ = Vec3::Zero();  // the shaft point stuck in it, tool frame

@@ -69,6 +69,7 @@ bool World::step(double dt) {
   const tissue::StepReport report = w.solve(dt);
   if (!w.clamps.empty()) w.endClamps(report.stable);
   if (w.tissue_contact) w.tissue_contact->finish(w, report.stable);  // takes its springs back out
+  if (w.suture_stage) w.suture_stage->takeFriction(w, report.stable);  // reads and takes out its friction springs
   if (report.stable) w.readContactForces();
   w.profile.stages.push_back({"solve", microsecondsSince(stage_start)});
   if (report.stable && w.suture_stage) {  // suture stage: piercing, handover, readouts

@@ -152,6 +152,7 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   // thread behind the first hole can give: slack in spans, passed on through holes
   // that are also at their friction limit, and the free tail up to the knot.
   bool slid = false;
+  bool starved = false;  // the slide stopped short of the needle's demand for want of thread behind
   st.was_sliding.resize(m);
   for (int c = 0; c < m; ++c) {
     st.was_sliding[c] = P[c].sliding;
@@ -176,7 +177,14 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   if (m > 0 && overreach() > 0.0 && gives(0)) {
     supply[m - 1] = st.knot_seated ? 0.0 : std::max(0.0, model.knot_seat_arc - P[m - 1].s);
     for (int c = m - 2; c >= 0; --c) supply[c] = slack[c] + (gives(c + 1) ? supply[c + 1] : 0.0);
-    double delta = std::min({overreach(), supply[0], model.max_sliding_speed * in.dt});
+    const double demand = std::min(overreach(), model.max_sliding_speed * in.dt);
+    // A grip behind that holds (not at its limit) cut the supply short: the pull must
+    // win it. Once the knot is seated it, not a grip, holds the thread, and the pull
+    // holds as it is while the tissue's motion opens the slack the slide takes up.
+    int giving = 1;
+    while (giving < m && gives(giving)) ++giving;
+    starved = !st.knot_seated && supply[0] < demand && giving < m;
+    double delta = std::min(demand, supply[0]);
     for (int c = 0; c < m && delta > 0.0; ++c) {
       P[c].s = std::min(P[c].s + delta, model.knot_seat_arc);
       P[c].sliding = true;
@@ -204,7 +212,10 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   // --- Stage 3: pull. While the thread holds the needle back (and does not slide) the
   // user's pull raises the tension at tension_rate: N/s, so the force does not depend
   // on dt. While sliding meets the needle's demand the tension holds (kinetic friction
-  // equals the threshold). A slack needle span carries nothing.
+  // equals the threshold); so does a slide cut short by the knot. A slide that only
+  // takes up slack in front of a grip that still holds rises, or the pull would stop
+  // just short of that grip's threshold and the thread stall (it did, 2 mN short, for
+  // 1.4 s of the suture scene). A slack needle span carries nothing.
   // The needle span, like the spans between holes (below), keeps its tension within
   // a band of slack one step's tissue motion can open: a hole drawn toward the needle
   // by the pull itself (an end sliding in its clamp) must not drop the pull to zero
@@ -212,7 +223,7 @@ void step(const SutureModel& model, SutureState& st, const SutureInput& in, std:
   const double reach = overreach();
   const double needle_band = m == 0 ? 0.0 : std::max(P[0].s * kTautFraction, kTautBandLinks * l);
   if (m == 0 || !in.needle_held) st.pull = 0.0;
-  else if (!slid && reach > 1e-12 * model.total_length) st.pull += model.tension_rate * in.dt;
+  else if ((!slid || starved) && reach > 1e-12 * model.total_length) st.pull += model.tension_rate * in.dt;
   else if (reach < -needle_band) st.pull = 0.0;
   st.needle_overreach = std::max(0.0, reach);
 

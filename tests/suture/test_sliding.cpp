@@ -162,5 +162,28 @@ TEST(Sliding, PullRateIsIndependentOfTheStep) {
   EXPECT_NEAR(at[1], 0.4, 1e-9);
 }
 
+// The running stitch (four holes, 3 mm of slack in each span) pulled steadily away:
+// a slide that only takes up the slack in front of a grip that still holds must not
+// freeze the pull. It used to: the pull stopped at one threshold (0.30 N) while the
+// needle ran on, 21 mm past the thread's reach after 1.4 s. The pull rises until every
+// grip slides (four thresholds), and the thread then keeps up with the needle.
+TEST(Sliding, APullCutShortByAHoldingGripRisesUntilThatGripSlides) {
+  SutureScene sc = runningStitch();
+  const SutureDef def;
+  std::vector<double> s0;
+  for (const Puncture& p : sc.state.punctures) s0.push_back(p.s);
+  std::vector<Event> ev;
+  double worst_reach = 0.0;
+  for (int k = 0; k < 1400; ++k) {
+    sc.input.needle_point_W += Vec3(-20e-3, 0.0, 10e-3) * sc.input.dt;
+    step(sc.model, sc.state, sc.input, ev);
+    expectInvariants(sc.model, sc.state);
+    if (k >= 1300) worst_reach = std::max(worst_reach, sc.state.needle_overreach);
+  }
+  EXPECT_LE(worst_reach, 1e-9);
+  EXPECT_NEAR(sc.state.pull, 4 * def.sliding_threshold, def.tension_rate * sc.input.dt);
+  for (std::size_t c = 0; c < s0.size(); ++c) EXPECT_GT(sc.state.punctures[c].s, s0[c] + 10e-3) << "hole " << c;
+}
+
 }  // namespace
 }  // namespace sutura::suture

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <vector>
 
 namespace sutura::tissue {
@@ -231,7 +232,7 @@ TEST(Piercing, NoContactsIsANoOp) {
   Points3 f = Points3::Zero(3, patch.model.nodeCount());
   std::vector<ContactSpring> holds;
   std::vector<int> feature;
-  applyShaftForces(PiercingDef{}, st, patch.state.x, patch.state.v, {&needle, 1}, f, holds, feature);
+  applyShaftForces(PiercingDef{}, st, patch.state.x, patch.state.v, {&needle, 1}, 1e-3, f, holds, feature);
   updatePiercing(PiercingDef{}, patch.model, patch.mesh.triangles, st, patch.state.x, patch.state.v, {},
                  {&needle, 1}, 0, events);
   EXPECT_TRUE(st.punctures.empty());
@@ -286,7 +287,7 @@ TEST(Piercing, ShaftFrictionAndHold) {
     Points3 f = Points3::Zero(3, patch.model.nodeCount());
     std::vector<ContactSpring> holds;
     std::vector<int> feature;
-    applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, f, holds, feature);
+    applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, 1e-3, f, holds, feature);
     Vec3 on_tissue = Vec3::Zero();
     for (int i = 0; i < f.cols(); ++i) on_tissue += f.col(i);
     const double expected = def.friction * speed / std::sqrt(speed * speed + def.friction_speed * def.friction_speed);
@@ -316,6 +317,109 @@ TEST(Piercing, ShaftFrictionAndHold) {
   }
 }
 
+// Implicit friction: one saturating spring per held puncture, anchored where the
+// needle carries the hole over the step, whose force at the step's end is the
+// regularised law F u / sqrt(u^2 + u0^2) of the relative speed over the step, never
+// past F; read back, the needle gets the reaction and the law's slope as damping.
+TEST(Piercing, ImplicitShaftFrictionIsTheRegularisedLawAtTheStepsEnd) {
+  Patch patch;
+  patch.press(0.8);
+  const Vec3 b(0.3, 0.3, 0.4);
+  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
+  PiercingDef def;
+  def.threshold = 0.5;
+  PiercingState st = pierceAt(patch, def, shaft, b);
+  ASSERT_EQ(st.punctures.size(), 1u);
+  const TissuePuncture& p = st.punctures[0];
+  const double dt = 1e-3, speed = 3e-3, u0 = def.friction_speed;
+  const ShaftView needle = view(shaft, Vec3(0, -speed, 0));  // down the shaft (tail to tip is -y)
+  Points3 f = Points3::Zero(3, patch.model.nodeCount());
+  std::vector<ContactSpring> holds, friction;
+  std::vector<int> feature;
+  applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, dt, f, holds, feature, &friction);
+  EXPECT_EQ(f.norm(), 0.0);  // nothing explicit
+  ASSERT_EQ(friction.size(), 1u);
+  ASSERT_EQ(st.friction_loads.size(), 1u);
+  EXPECT_EQ(holds.size(), 2u);
+  for (double hole_speed : {0.0, 1e-3, 3e-3, 4e-3, 50e-3, -50e-3}) {
+    // The hole's nodes moved down by dt * hole_speed over the step.
+    Points3 x = patch.state.x;
+    for (int k = 0; k < 3; ++k) x.col(p.nodes[k]) += Vec3(0, -dt * hole_speed, 0);
+    const double u = speed - hole_speed;
+    const double expected = def.friction * u / std::sqrt(u * u + u0 * u0);
+    const ContactSpring& s = friction[0];
+    const Vec3 on_tissue = -s.force(x) * s.normal_W;
+    EXPECT_NEAR(on_tissue.y(), -expected, 1e-12 * def.friction) << hole_speed;  // along the needle's motion
+    EXPECT_NEAR(on_tissue.x(), 0.0, 1e-15);
+    EXPECT_LE(on_tissue.norm(), def.friction);
+    readShaftFriction(st, friction, x, dt);
+    EXPECT_NEAR((st.friction_loads[0].on_needle_W + on_tissue).norm(), 0.0, 1e-18);
+    EXPECT_NEAR((st.friction_on_needle_W[0] + on_tissue).norm(), 0.0, 1e-18);
+    const double slope = def.friction * u0 * u0 / std::pow(u * u + u0 * u0, 1.5);
+    EXPECT_NEAR(st.friction_loads[0].damping_W(1, 1), slope, 1e-9 * slope) << hole_speed;
+    EXPECT_NEAR(st.friction_loads[0].damping_W(0, 0), 0.0, 1e-15);
+  }
+  EXPECT_THROW(readShaftFriction(st, {}, patch.state.x, dt), InputError);
+  EXPECT_THROW(applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, 0.0, f, holds, feature, &friction),
+               InputError);
+}
+
+// Stability where the explicit law fails: a needle sliding at a steady 2 mm/s
+// through a hole, its shaft along the vessel's axis (in the wall's plane, where the
+// wall is stiff). Explicit, the friction's slope F / u0 (50 N s/m) on a node of a
+// fraction of a milligram throws the hole's speed about from step to step: a period-2
+// cycle whose friction flips sign each step. Implicit, the hole is drawn along until
+// the wall holds the friction, its speed steadily to zero.
+TEST(Piercing, ImplicitShaftFrictionDragsTheHoleWithoutAPeriodTwoCycle) {
+  const double dt = 1e-3, speed = 2e-3;
+  for (const bool implicit : {false, true}) {
+    Patch patch;
+    patch.press(0.8);
+    const Vec3 b(0.3, 0.3, 0.4);
+    PiercingDef def;
+    def.threshold = 0.5;
+    PiercingState st = pierceAt(patch, def, verticalShaft(patch.point(b)), b);
+    ASSERT_EQ(st.punctures.size(), 1u);
+    const TissuePuncture& p = st.punctures[0];
+    patch.state.x = patch.model.rest_positions;  // pierced, the wall back at rest
+    patch.state.f_ext.setZero();
+    const Vec3 hole = patch.point(b);
+    const std::vector<Vec3> shaft = {hole - Vec3(0, 0, 4e-3), hole - Vec3(0, 0, 2e-3), hole + Vec3(0, 0, 1e-3)};
+    const ShaftView needle = view(shaft, Vec3(0, 0, speed));
+    Integrator integrator(patch.model, IntegratorDef{});
+    std::vector<double> hole_speed, drag;
+    for (int step = 0; step < 100; ++step) {
+      patch.state.f_ext.setZero();
+      std::vector<ContactSpring> springs, friction;
+      std::vector<int> feature;
+      applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, dt, patch.state.f_ext, springs, feature,
+                       implicit ? &friction : nullptr);
+      springs.insert(springs.end(), friction.begin(), friction.end());
+      const StepReport report = integrator.step(patch.model, patch.state, dt, springs);
+      ASSERT_TRUE(report.stable && report.converged) << report.failure;
+      if (implicit) readShaftFriction(st, friction, patch.state.x, dt);
+      hole_speed.push_back(punctureVelocity(p, patch.state.v).z());
+      drag.push_back(-st.friction_on_needle_W[0].z());  // on the tissue, along +z when dragging
+    }
+    int flips = 0;  // sign changes of the step-to-step change of the hole's speed, last 30 steps
+    for (std::size_t k = hole_speed.size() - 30; k < hole_speed.size(); ++k) {
+      const double d0 = hole_speed[k - 1] - hole_speed[k - 2], d1 = hole_speed[k] - hole_speed[k - 1];
+      flips += d0 * d1 < 0.0;
+    }
+    if (!implicit) {
+      // +-117 mm/s about the shaft's 2 mm/s, the friction +-F.
+      EXPECT_GE(flips, 25) << "the explicit law is expected to cycle here";
+      EXPECT_GT(std::abs(hole_speed.back() - hole_speed[hole_speed.size() - 2]), 10 * speed);
+      continue;
+    }
+    EXPECT_LE(flips, 2);
+    EXPECT_LT(std::abs(hole_speed.back()), 0.01 * speed);  // held by the wall
+    for (double d : drag) EXPECT_LE(std::abs(d), def.friction * (1.0 + 1e-12));
+    // The shaft slides past the held hole at u = 2 u0: 2 F / sqrt(5), along the needle.
+    EXPECT_NEAR(drag.back(), 2.0 * def.friction / std::sqrt(5.0), 0.01 * def.friction);
+  }
+}
+
 // A stuck needle (carried by its holes) drags nothing along its shaft: the holds
 // stay, the friction goes, whatever its velocity.
 TEST(Piercing, AStuckNeedleHasHoldsButNoShaftFriction) {
@@ -332,7 +436,7 @@ TEST(Piercing, AStuckNeedleHasHoldsButNoShaftFriction) {
   Points3 f = Points3::Zero(3, patch.model.nodeCount());
   std::vector<ContactSpring> holds;
   std::vector<int> feature;
-  applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, f, holds, feature);
+  applyShaftForces(def, st, patch.state.x, patch.state.v, {&needle, 1}, 1e-3, f, holds, feature);
   EXPECT_EQ(f.norm(), 0.0);
   EXPECT_EQ(st.friction_on_needle_W[0].norm(), 0.0);
   EXPECT_TRUE(st.friction_loads.empty());

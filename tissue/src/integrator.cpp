@@ -62,6 +62,7 @@ void validateContacts(const MassSpringModel& model, std::span<const ContactSprin
     }
     if (!std::isfinite(c.stiffness) || c.stiffness < 0) throw InputError(where + ".stiffness", "must be finite and >= 0");
     if (!c.normal_W.allFinite() || !std::isfinite(c.offset)) throw InputError(where + ".normal_W", "non-finite normal or offset");
+    if (!(c.max_force > 0.0)) throw InputError(where + ".max_force", "must be > 0 (infinite for a linear spring)");
   }
 }
 
@@ -99,15 +100,15 @@ void contactCouplings(const MassSpringModel& model, std::span<const ContactSprin
   out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
-// scale * k w_i w_j n n^T into block (i, j) of every contact (the step's frozen
-// active set): the Gauss-Newton tangent of (k/2) g^2, exact since g is linear.
+// scale * k' w_i w_j n n^T into block (i, j) of every contact (the step's frozen
+// active set), k' the spring's slope at x: exact since g is linear in x.
 // Every block is in the pattern (Impl::fitPattern puts in the ones the model
 // lacks); pinned rows and columns stay identity.
-void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, double scale,
-                         detail::SystemMatrix& A) {
+void addContactStiffness(const MassSpringModel& model, std::span<const ContactSpring> contacts, const Points3& x,
+                         double scale, detail::SystemMatrix& A) {
   for (const ContactSpring& c : contacts) {
     if (c.stiffness == 0.0) continue;
-    const Mat3 nn = (scale * c.stiffness) * (c.normal_W * c.normal_W.transpose());
+    const Mat3 nn = (scale * c.tangentStiffness(x)) * (c.normal_W * c.normal_W.transpose());
     for (int a = 0; a < ContactSpring::kMaxNodes; ++a) {
       const int i = c.nodes[a];
       if (c.weights[a] == 0.0 || model.pinned[i]) continue;
@@ -303,7 +304,7 @@ bool Integrator::prepare(const MassSpringModel& model, const MassSpringState& st
         // The point the step's first Newton iteration linearises at (dv = 0).
         s.x_trial = state.x + h * state.v;
         s.system.assemble(model, s.x_trial, 1.0, h, h * h);
-        addContactStiffness(model, contacts, h * h, s.system);
+        addContactStiffness(model, contacts, s.x_trial, h * h, s.system);
         s.ldlt.beginFactorize();
       }
       s.preparation = Preparation::kFactoring;
@@ -431,7 +432,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
         }
         if (newton && refactor) {
           s.system.assemble(model, s.x_trial, 1.0, h, h * h);
-          addContactStiffness(model, contacts, h * h, s.system);
+          addContactStiffness(model, contacts, s.x_trial, h * h, s.system);
           if (!s.ldlt_analyzed) {  // first step on this pattern
             s.ldlt.analyze(s.system);
             ++report.analyses;

@@ -107,27 +107,45 @@ int dropContactsAtPunctures(const PiercingDef& def, const PiercingState& state, 
 }
 
 void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points3& x, const Points3& v,
-                      std::span<const ShaftView> needles, Points3& f, std::vector<ContactSpring>& holds,
-                      std::vector<int>& hold_feature) {
+                      std::span<const ShaftView> needles, double dt, Points3& f, std::vector<ContactSpring>& holds,
+                      std::vector<int>& hold_feature, std::vector<ContactSpring>* friction) {
+  if (friction && !(dt > 0.0 && std::isfinite(dt))) throw InputError("applyShaftForces.dt", "must be positive and finite");
   for (Vec3& fr : state.friction_on_needle_W) fr.setZero();
   state.friction_loads.clear();
+  const double u0 = def.friction_speed;
   for (const TissuePuncture& p : state.punctures) {
     if (p.needle < 0) continue;
     const ShaftView& n = needles[p.needle];
     const Vec3 p_W = puncturePoint(p, x);
     const ShaftPoint q = closestShaftPoint(n.points_W, p_W);
     const Vec3& t = q.tangent_W;
-    if (!n.stuck) {
+    if (!n.stuck && def.friction > 0.0) {
       const Vec3 v_needle = n.v_W + n.omega_W.cross(q.point_W - n.p_WO);
-      const double u = (v_needle - punctureVelocity(p, v)).dot(t);
-      // The shaft drags the hole along its own motion; zero at rest.
-      const Vec3 on_tissue = (def.friction * u / std::sqrt(u * u + def.friction_speed * def.friction_speed)) * t;
-      for (int k = 0; k < 3; ++k) f.col(p.nodes[k]) += p.weights[k] * on_tissue;
-      state.friction_on_needle_W[p.needle] -= on_tissue;
-      // d/du of F u / sqrt(u^2 + u0^2) is F u0^2 / (u^2 + u0^2)^(3/2) >= 0, along t.
-      const double s2 = u * u + def.friction_speed * def.friction_speed;
-      const double slope = def.friction * def.friction_speed * def.friction_speed / (s2 * std::sqrt(s2));
-      state.friction_loads.push_back({p.needle, q.point_W, -on_tissue, slope * (t * t.transpose())});
+      if (friction) {
+        // The shaft drags the hole along its own motion, F u / sqrt(u^2 + u0^2)
+        // at the step's end: a saturating spring along t anchored where the
+        // needle carries the hole's start over the step (ContactSpring::max_force),
+        // gap t . (p - p_start) - dt t . v_needle = -dt u.
+        ContactSpring s;
+        s.nodes = {p.nodes[0], p.nodes[1], p.nodes[2], -1};
+        s.weights = {p.weights[0], p.weights[1], p.weights[2], 0.0};
+        s.normal_W = t;
+        s.offset = -t.dot(p_W) - dt * t.dot(v_needle);
+        s.stiffness = def.friction / (u0 * dt);
+        s.max_force = def.friction;
+        friction->push_back(s);
+        state.friction_loads.push_back({p.needle, q.point_W, Vec3::Zero(), Mat3::Zero()});
+      } else {
+        const double u = (v_needle - punctureVelocity(p, v)).dot(t);
+        // Explicit, from the velocities at the step's start (the lagged contact mode).
+        const Vec3 on_tissue = (def.friction * u / std::sqrt(u * u + u0 * u0)) * t;
+        for (int k = 0; k < 3; ++k) f.col(p.nodes[k]) += p.weights[k] * on_tissue;
+        state.friction_on_needle_W[p.needle] -= on_tissue;
+        // d/du of F u / sqrt(u^2 + u0^2) is F u0^2 / (u^2 + u0^2)^(3/2) >= 0, along t.
+        const double s2 = u * u + u0 * u0;
+        const double slope = def.friction * u0 * u0 / (s2 * std::sqrt(s2));
+        state.friction_loads.push_back({p.needle, q.point_W, -on_tissue, slope * (t * t.transpose())});
+      }
     }
     if (def.hold_stiffness <= 0.0) continue;
     Vec3 axes[2];
@@ -144,6 +162,21 @@ void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points
       holds.push_back(s);
       hold_feature.push_back(n.tool_feature);
     }
+  }
+}
+
+void readShaftFriction(PiercingState& state, std::span<const ContactSpring> friction, const Points3& x, double dt) {
+  if (friction.size() != state.friction_loads.size())
+    throw InputError("readShaftFriction.friction", "needs the springs applyShaftForces made, one per friction load");
+  for (Vec3& fr : state.friction_on_needle_W) fr.setZero();
+  for (std::size_t k = 0; k < friction.size(); ++k) {
+    const ContactSpring& s = friction[k];
+    PiercingState::ShaftFriction& load = state.friction_loads[k];
+    // The tissue received -force n; the shaft the reaction. With g = -dt u, the
+    // needle's damping -d(force on it)/d v_needle is the spring's slope times dt.
+    load.on_needle_W = s.force(x) * s.normal_W;
+    load.damping_W = (s.tangentStiffness(x) * dt) * (s.normal_W * s.normal_W.transpose());
+    state.friction_on_needle_W[load.needle] += load.on_needle_W;
   }
 }
 

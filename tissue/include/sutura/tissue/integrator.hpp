@@ -38,7 +38,9 @@ void validate(const IntegratorDef& def, const std::string& where = "integrator")
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <span>
 
@@ -84,6 +86,14 @@ struct ContactSpring {
   Vec3 normal_W = Vec3::UnitZ();  // unit; the direction the tissue is pushed is -normal_W
   double offset = 0.0;            // m
   double stiffness = 0.0;         // N/m
+  // Saturation (N; infinite: a linear spring). The force is
+  // k g / sqrt(1 + (k g / max_force)^2): k g while small, never past max_force.
+  // A spring over one step anchored where a sliding surface carries the point,
+  // g = -dt u for relative speed u, with k = F / (u0 dt), is then the
+  // regularised friction F u / sqrt(u^2 + u0^2) taken at the step's end
+  // (backward Euler), not at its start: its slope F / u0 at rest, far past
+  // what an explicit step holds on a light node, sits in the solve.
+  double max_force = std::numeric_limits<double>::infinity();
   // sum_j w_j x_j over the used slots (m): the contact point for a tool contact.
   Vec3 point(const Points3& x) const {
     Vec3 p = Vec3::Zero();
@@ -92,7 +102,20 @@ struct ContactSpring {
     return p;
   }
   double gap(const Points3& x) const { return normal_W.dot(point(x)) + offset; }
-  double force(const Points3& x) const { return stiffness * gap(x); }  // N, along -normal_W on the tissue
+  // N, along -normal_W on the tissue.
+  double force(const Points3& x) const {
+    const double linear = stiffness * gap(x);
+    if (!std::isfinite(max_force)) return linear;
+    const double r = linear / max_force;
+    return linear / std::sqrt(1.0 + r * r);
+  }
+  // d force / d gap (N/m): the stiffness the solve's tangent takes.
+  double tangentStiffness(const Points3& x) const {
+    if (!std::isfinite(max_force)) return stiffness;
+    const double r = stiffness * gap(x) / max_force;
+    const double s = 1.0 + r * r;
+    return stiffness / (s * std::sqrt(s));
+  }
 };
 
 // Advances a mass-spring state by dt in `substeps` equal substeps. Holds the

@@ -117,14 +117,28 @@ ShaftPoint closestShaftPoint(std::span<const Vec3> points_W, const Vec3& p_W);
 int dropContactsAtPunctures(const PiercingDef& def, const PiercingState& state, const Points3& x,
                             std::span<const ShaftView> needles, std::vector<collision::Contact>& contacts);
 
-// Stage 2, before the solve: the shaft's friction on each held puncture, added to
-// f (3 x n) at the puncture's weights; its reaction on the needle is stored in
-// friction_on_needle_W. Also appends a bilateral transverse hold per puncture to
-// `holds` (one ContactSpring per transverse axis, two-sided within its step, with feature
-// `hold_feature[k]` = the needle's tool_feature), when hold_stiffness > 0.
+// Stage 2, before the solve: per held puncture a bilateral transverse hold
+// (one ContactSpring per transverse axis, two-sided within its step, with feature
+// `hold_feature[k]` = the needle's tool_feature) appended to `holds` when
+// hold_stiffness > 0, and the shaft's friction along it. With `friction`, the
+// friction is one saturating spring per puncture appended there (implicit, at the
+// step's end, dt its step: ContactSpring::max_force), each with an entry of
+// friction_loads at the same index that readShaftFriction fills after the solve.
+// Without, it is explicit: from the velocities at the step's start, added to f
+// (3 x n) at the puncture's weights, its reaction stored in friction_on_needle_W
+// and friction_loads at once. Explicit, its slope F / u0 (20 N s/m on a 0.4 mg
+// node) drives the hole into a period-2 cycle about the shaft's speed; the
+// implicit form does not (docs/suture.md).
+// @throws InputError on a bad dt with `friction`.
 void applyShaftForces(const PiercingDef& def, PiercingState& state, const Points3& x, const Points3& v,
-                      std::span<const ShaftView> needles, Points3& f, std::vector<ContactSpring>& holds,
-                      std::vector<int>& hold_feature);
+                      std::span<const ShaftView> needles, double dt, Points3& f, std::vector<ContactSpring>& holds,
+                      std::vector<int>& hold_feature, std::vector<ContactSpring>* friction = nullptr);
+
+// After the solve (x at the end of the step): the friction the springs of
+// applyShaftForces applied, as friction_on_needle_W and friction_loads (the force
+// on the needle where it acts, and its damping on the needle's velocity).
+// @throws InputError if `friction` is not the list applyShaftForces made.
+void readShaftFriction(PiercingState& state, std::span<const ContactSpring> friction, const Points3& x, double dt);
 
 // Stage 3, after the solve (x, v at the end of the step): per needle, the tip's
 // pushing contacts (those whose shape point is nearest the polyline's last segment)
