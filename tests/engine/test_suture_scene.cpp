@@ -248,7 +248,15 @@ TEST(SutureScene, KnotNeverPassesAPuncture) {
   EXPECT_TRUE(run.arcs_ordered);
 }
 
-// Bad suture input names the field; a scene without the blocks builds no suture stage.
+// No period-2 cycle anywhere in the stitch (World's period_two watch): with the
+// hole friction explicit, the holes were thrown about by ~25 um every step for
+// 40-90 ms each time the shaft slid through an end (four events).
+TEST(SutureScene, TheHolesDoNotChatterWhileTheShaftSlides) {
+  const SceneRun& run = fullRun();
+  EXPECT_EQ(count(run, EventKind::kPeriodTwo), 0);
+  EXPECT_EQ(count(run, EventKind::kSolverNotConverged), 0);
+}
+
 // assets/scenes/suture_lr.json: the same stitch on the LR body, regions of 3 mm
 // around the needle's contacts and held at every puncture. The stitch is the
 // same: four piercings within one step of the threshold, each handed to the
@@ -261,6 +269,7 @@ TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
   expectPiercingsWithinOneStep(run, "LR");
   EXPECT_EQ(run.samples.back().thread_punctures, 4);
   EXPECT_TRUE(run.samples.back().knot_seated);
+  EXPECT_EQ(count(run, EventKind::kPeriodTwo), 0);
   for (const Sample& s : run.samples) EXPECT_LT(s.third_law.norm(), 1e-9) << "t = " << s.t;
 }
 
@@ -277,6 +286,7 @@ TEST(SutureScene, OnTheHybridBodyTheWholeStitchClosesTheEnds) {
   EXPECT_EQ(count(run, EventKind::kPiercing), 4);
   EXPECT_EQ(count(run, EventKind::kKnotSeated), 1);
   EXPECT_EQ(count(run, EventKind::kSolverNotConverged), 0);
+  EXPECT_EQ(count(run, EventKind::kPeriodTwo), 0);
   expectPiercingsWithinOneStep(run, "hybrid");
   expectTheEndsClose(run, "hybrid");
   for (const Sample& s : run.samples) EXPECT_LE(s.third_law.norm(), 2.0 * s.residual + 1e-9) << "t = " << s.t;
@@ -321,6 +331,7 @@ TEST(SutureScene, ThreadTissueContactIsReportedAndCanBeTurnedOff) {
   }
 }
 
+// Bad suture input names the field; a scene without the blocks builds no suture stage.
 TEST(SutureScene, BadInputNamesTheField) {
   const std::string needle =
       R"("tools": [{"kind": "needle", "keyframes": [{"time": 0, "position": [0, 0.01, 0.03]}]}])";
