@@ -46,7 +46,7 @@ bool solvePassive(NnlsWorkspace& ws, int np) {
 }  // namespace
 
 NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::VectorXd& x,
-                     NnlsWorkspace& ws, double tolerance, int max_iterations) {
+                     NnlsWorkspace& ws, double tolerance, int max_iterations, const std::vector<char>& guess) {
   const int n = static_cast<int>(A.cols());
   NnlsResult result;
   x.setZero(n);
@@ -78,6 +78,27 @@ NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::
   ws.in_passive.setConstant(n, false);
   int np = 0;
   const double tol = tolerance * std::max(1.0, ws.atb.norm());
+  if (static_cast<int>(guess.size()) == n) {
+    // Warm start: Lawson-Hanson's invariant (x the least-squares solution on the
+    // passive set, positive there) from the guessed set, shrunk until it holds.
+    for (int j = 0; j < n; ++j)
+      if (guess[j]) ws.passive[np++] = j;
+    while (np > 0) {
+      if (!solvePassive(ws, np)) {
+        np = 0;  // rank-deficient guess: start cold
+        break;
+      }
+      int keep = 0;
+      for (int i = 0; i < np; ++i)
+        if (ws.z[ws.passive[i]] > 0.0) ws.passive[keep++] = ws.passive[i];
+      if (keep == np) break;
+      np = keep;
+    }
+    for (int i = 0; i < np; ++i) {
+      ws.in_passive[ws.passive[i]] = true;
+      x[ws.passive[i]] = ws.z[ws.passive[i]];
+    }
+  }
 
   while (true) {
     // Dual w = A^T b - A^T A x: the steepest-descent direction of the objective.

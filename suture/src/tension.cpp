@@ -100,6 +100,16 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
   Eigen::VectorXd& full = ws.full;
   full.setZero(cols);
   std::vector<int>& free_cols = ws.free_cols;
+  // The first pass guesses the columns the last solve left positive (the same span,
+  // hole or knot), each later pass those its previous pass did: the answer is the same,
+  // found in a factorisation or two instead of one per column.
+  ws.positive.assign(cols, 0);
+  for (int j = 0; j < cols; ++j)
+    for (std::size_t q = 0; q < ws.last_kind.size(); ++q)
+      if (ws.last_kind[q] == ws.column_kind[j] && ws.last_index[q] == ws.column_index[j]) {
+        ws.positive[j] = ws.last_positive[q];
+        break;
+      }
   for (int pass = 0; pass <= cols; ++pass) {
     ws.b_free = ws.b;
     free_cols.clear();
@@ -110,11 +120,16 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
     const int nf = static_cast<int>(free_cols.size());
     ws.A_free.resize(rows, nf);
     for (int q = 0; q < nf; ++q) ws.A_free.col(q) = ws.A.col(free_cols[q]);
-    const NnlsResult r = solveNnls(ws.A_free, ws.b_free, ws.x, ws.nnls);
+    ws.guess.resize(nf);
+    for (int q = 0; q < nf; ++q) ws.guess[q] = ws.positive[free_cols[q]];
+    const NnlsResult r = solveNnls(ws.A_free, ws.b_free, ws.x, ws.nnls, 1e-12, -1, ws.guess);
     s.iterations += r.iterations;
     s.converged = s.converged && r.converged;
     for (int j = 0; j < cols; ++j) full[j] = ws.fixed[j] ? limit[ws.column_index[j]] : 0.0;
-    for (int q = 0; q < nf; ++q) full[free_cols[q]] = ws.x[q];
+    for (int q = 0; q < nf; ++q) {
+      full[free_cols[q]] = ws.x[q];
+      ws.positive[free_cols[q]] = ws.x[q] > 0.0;
+    }
     bool newly_fixed = false;
     for (int q = 0; q < nf; ++q) {
       const int j = free_cols[q];
@@ -128,6 +143,11 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
     }
     if (!newly_fixed) break;
   }
+
+  ws.last_kind = ws.column_kind;
+  ws.last_index = ws.column_index;
+  ws.last_positive.resize(cols);
+  for (int j = 0; j < cols; ++j) ws.last_positive[j] = !ws.fixed[j] && full[j] > 0.0;
 
   double r2 = 0.0;
   for (int r = 0; r < balance_rows; ++r) {

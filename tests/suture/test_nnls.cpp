@@ -50,6 +50,37 @@ TEST(Nnls, MatchesBruteForceAndSatisfiesKkt) {
   }
 }
 
+// A guess of the positive set (right, wrong, empty or everything) changes the path,
+// not the answer: every guess gives the cold solve's x, and the right guess takes no
+// added column at all.
+TEST(Nnls, AnyGuessOfThePositiveSetGivesTheColdAnswer) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> g;
+  NnlsWorkspace ws;
+  for (int trial = 0; trial < 200; ++trial) {
+    const int rows = 4 + trial % 5, cols = 1 + trial % 4;
+    Eigen::MatrixXd A(rows, cols);
+    Eigen::VectorXd b(rows), cold, warm;
+    for (int i = 0; i < rows; ++i) {
+      b[i] = g(rng);
+      for (int j = 0; j < cols; ++j) A(i, j) = g(rng);
+    }
+    ASSERT_TRUE(solveNnls(A, b, cold, ws).converged);
+    std::vector<char> right(cols);
+    for (int j = 0; j < cols; ++j) right[j] = cold[j] > 0.0;
+    const NnlsResult r = solveNnls(A, b, warm, ws, 1e-12, -1, right);
+    EXPECT_EQ(r.iterations, 0) << "trial " << trial;
+    EXPECT_LE((warm - cold).norm(), 1e-12 * std::max(1.0, cold.norm())) << "trial " << trial;
+    for (int mask = 0; mask < (1 << cols); ++mask) {
+      std::vector<char> guess(cols);
+      for (int j = 0; j < cols; ++j) guess[j] = (mask >> j) & 1;
+      ASSERT_TRUE(solveNnls(A, b, warm, ws, 1e-12, -1, guess).converged);
+      EXPECT_TRUE((warm.array() >= 0.0).all());
+      EXPECT_LE((warm - cold).norm(), 1e-9 * std::max(1.0, cold.norm())) << "trial " << trial << " mask " << mask;
+    }
+  }
+}
+
 TEST(Nnls, ConsistentSystemIsSolvedExactlyAndNegativeTargetGivesZero) {
   NnlsWorkspace ws;
   Eigen::MatrixXd A(3, 2);

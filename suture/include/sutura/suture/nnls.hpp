@@ -6,6 +6,8 @@
 
 #include <Eigen/Core>
 
+#include <vector>
+
 namespace sutura::suture {
 
 struct NnlsResult {
@@ -27,9 +29,17 @@ struct NnlsWorkspace {
 };
 
 // Solves in place: x is resized to A.cols(). `tolerance` is relative to ||A^T b||.
+// `guess`, if not empty (one flag per column), names the columns expected to be
+// positive (a previous solution's): the solve starts from the least-squares solution
+// on them, dropping the ones it makes non-positive until the rest are positive, and
+// goes on from there. With full column rank the answer is unique, so a guess changes
+// the path (and the cost: usually one factorisation instead of one per column), not
+// the result beyond round-off.
 // @pre A.rows() == b.size(); A has full column rank on every passive set it visits
-//      (the suture's columns are distinct unit directions, so it does).
+//      (the suture's columns are distinct unit directions, so it does); guess empty or
+//      of size A.cols().
 NnlsResult solveNnls(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, Eigen::VectorXd& x,
-                     NnlsWorkspace& ws, double tolerance = 1e-12, int max_iterations = -1);
+                     NnlsWorkspace& ws, double tolerance = 1e-12, int max_iterations = -1,
+                     const std::vector<char>& guess = {});
 
 }  // namespace sutura::suture

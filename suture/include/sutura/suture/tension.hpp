@@ -57,6 +57,11 @@ struct TensionWorkspace {
   Eigen::MatrixXd A_free;
   Eigen::VectorXd b_free, full;
   NnlsWorkspace nnls;
+  // Warm start: which columns came out positive, per pass (by free column) and from
+  // the last solve (by column kind and index), as the NNLS guess.
+  std::vector<char> guess, positive;
+  std::vector<int> last_kind, last_index;
+  std::vector<char> last_positive;
 };
 
 // @pre sizes: span arrays m, node arrays m + 1; unit directions.
