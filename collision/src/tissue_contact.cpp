@@ -206,6 +206,17 @@ void TissueProximity::find(const Points3& p_WV, std::span<const TissueContact> p
     b.lo = b.lo.cwiseMin(p_WV.col(v));
     b.hi = b.hi.cwiseMax(p_WV.col(v));
   }
+  if (!def_.same_component) {
+    // No two parts within reach of each other: nothing can touch, so no triangle or
+    // vertex is looked at (two vessel ends apart cost the boxes alone).
+    bool any = false;
+    for (int a = 0; a < component_count_ && !any; ++a)
+      for (int b = a + 1; b < component_count_ && !any; ++b) any = part[a].inflated(reach).overlaps(part[b]);
+    if (!any) {
+      if (stats) *stats = local;
+      return;
+    }
+  }
   auto nearOtherPart = [&](const Aabb& box, int component) {
     if (def_.same_component) return true;
     for (int c = 0; c < component_count_; ++c)

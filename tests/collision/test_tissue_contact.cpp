@@ -263,7 +263,8 @@ TEST(TissueContact, SameComponentSelfContact) {
 }
 
 TEST(TissueContact, DegenerateTrianglesAreSkipped) {
-  Surface s = probe(Vec3(1e-3, 0.5e-3, 0.05e-3));
+  // The probe's tip within reach (0.3 mm) of where the triangle collapses to.
+  Surface s = probe(Vec3(1e-3, 0.05e-3, 0.05e-3));
   s.x.col(2) = Vec3(2e-3, 0, 0);  // triangle 0 collapses onto a line
   TissueProximity finder(s.triangles, 7, {});
   std::vector<TissueContact> out;
@@ -271,6 +272,25 @@ TEST(TissueContact, DegenerateTrianglesAreSkipped) {
   finder.find(s.x, {}, out, &stats);
   EXPECT_TRUE(contactsOfVertex(out, 3).empty());
   EXPECT_EQ(stats.degenerate_skipped, 1);
+}
+
+// Parts whose boxes are out of each other's reach are not searched at all: the
+// same (empty) answer as the brute force, no pair looked at.
+TEST(TissueContact, PartsOutOfReachAreNotSearched) {
+  const Surface s = probe(Vec3(1e-3, 0.5e-3, 0.31e-3));  // 0.31 mm above the triangle's plane
+  TissueProximity finder(s.triangles, 7, {});
+  std::vector<TissueContact> out, brute;
+  TissueContactStats stats;
+  stats.candidate_pairs = -1;
+  finder.find(s.x, {}, out, &stats);
+  findTissueContactsBruteForce(s.triangles, s.x, {}, {}, brute);
+  EXPECT_TRUE(out.empty());
+  EXPECT_TRUE(brute.empty());
+  EXPECT_EQ(stats.candidate_pairs, 0);
+  // Brought within reach, the same vertex is found again.
+  const Surface near = probe(Vec3(1e-3, 0.5e-3, 0.05e-3));
+  finder.find(near.x, {}, out, &stats);
+  EXPECT_FALSE(contactsOfVertex(out, 3).empty());
 }
 
 TEST(TissueContact, BadInputThrowsNamingTheField) {
