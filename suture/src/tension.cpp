@@ -89,65 +89,91 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
     }
   }
 
-  // A hole with no friction capacity never grips: its column is held at 0 from the start.
-  ws.fixed.assign(cols, 0);
-  for (int j = 0; j < cols; ++j)
-    if (ws.column_kind[j] == kFriction && limit[ws.column_index[j]] <= 0.0) ws.fixed[j] = 1;
-
   // Outer active set on the friction upper bounds: a hole whose grip would exceed its
   // limit slips, so its friction is fixed at the limit (kinetic = static threshold) and
-  // the rest is solved again. Each pass fixes at least one more column.
+  // the rest is solved again; a fixed hole whose grip the balance would now rather
+  // lower below its limit (its dual A_j . (b - A x) < 0: the KKT condition at an upper
+  // bound fails) is let go again, one at a time. With full column rank the bounded
+  // problem has one answer, so where this starts does not change it: the holes the last
+  // solve held at their limit (by hole) start fixed, which takes a steady slide through
+  // every hole from three NNLS solves to one.
   Eigen::VectorXd& full = ws.full;
   full.setZero(cols);
   std::vector<int>& free_cols = ws.free_cols;
-  // The first pass guesses the columns the last solve left positive (the same span,
-  // hole or knot), each later pass those its previous pass did: the answer is the same,
-  // found in a factorisation or two instead of one per column.
+  // Each NNLS guesses its positive set from the previous pass (the first: the last solve).
   ws.positive.assign(cols, 0);
+  std::vector<char> at_limit_before(cols, 0);
   for (int j = 0; j < cols; ++j)
     for (std::size_t q = 0; q < ws.last_kind.size(); ++q)
       if (ws.last_kind[q] == ws.column_kind[j] && ws.last_index[q] == ws.column_index[j]) {
         ws.positive[j] = ws.last_positive[q];
+        at_limit_before[j] = ws.last_fixed[q];
         break;
       }
-  for (int pass = 0; pass <= cols; ++pass) {
-    ws.b_free = ws.b;
-    free_cols.clear();
-    for (int j = 0; j < cols; ++j) {
-      if (ws.fixed[j]) ws.b_free -= ws.A.col(j) * limit[ws.column_index[j]];
-      else free_cols.push_back(j);
-    }
-    const int nf = static_cast<int>(free_cols.size());
-    ws.A_free.resize(rows, nf);
-    for (int q = 0; q < nf; ++q) ws.A_free.col(q) = ws.A.col(free_cols[q]);
-    ws.guess.resize(nf);
-    for (int q = 0; q < nf; ++q) ws.guess[q] = ws.positive[free_cols[q]];
-    const NnlsResult r = solveNnls(ws.A_free, ws.b_free, ws.x, ws.nnls, 1e-12, -1, ws.guess);
-    s.iterations += r.iterations;
-    s.converged = s.converged && r.converged;
-    for (int j = 0; j < cols; ++j) full[j] = ws.fixed[j] ? limit[ws.column_index[j]] : 0.0;
-    for (int q = 0; q < nf; ++q) {
-      full[free_cols[q]] = ws.x[q];
-      ws.positive[free_cols[q]] = ws.x[q] > 0.0;
-    }
-    bool newly_fixed = false;
-    for (int q = 0; q < nf; ++q) {
-      const int j = free_cols[q];
-      if (ws.column_kind[j] == kFriction) {
-        const double lim = limit[ws.column_index[j]];
-        if (full[j] > lim * (1.0 + 1e-12) + 1e-15) {
-          ws.fixed[j] = 1;
-          newly_fixed = true;
+  auto solvePasses = [&](bool warm) {
+    // A hole with no friction capacity never grips: its column is held at 0 throughout.
+    ws.fixed.assign(cols, 0);
+    for (int j = 0; j < cols; ++j)
+      if (ws.column_kind[j] == kFriction)
+        ws.fixed[j] = limit[ws.column_index[j]] <= 0.0 || (warm && at_limit_before[j]);
+    const double release_tol = 1e-12 * std::max(1.0, ws.b.norm());
+    const int max_passes = 3 * cols + 3;
+    for (int pass = 0; pass < max_passes; ++pass) {
+      ws.b_free = ws.b;
+      free_cols.clear();
+      for (int j = 0; j < cols; ++j) {
+        if (ws.fixed[j]) ws.b_free -= ws.A.col(j) * limit[ws.column_index[j]];
+        else free_cols.push_back(j);
+      }
+      const int nf = static_cast<int>(free_cols.size());
+      ws.A_free.resize(rows, nf);
+      for (int q = 0; q < nf; ++q) ws.A_free.col(q) = ws.A.col(free_cols[q]);
+      ws.guess.resize(nf);
+      for (int q = 0; q < nf; ++q) ws.guess[q] = ws.positive[free_cols[q]];
+      const NnlsResult r = solveNnls(ws.A_free, ws.b_free, ws.x, ws.nnls, 1e-12, -1, ws.guess);
+      s.iterations += r.iterations;
+      s.converged = s.converged && r.converged;
+      for (int j = 0; j < cols; ++j) full[j] = ws.fixed[j] ? limit[ws.column_index[j]] : 0.0;
+      for (int q = 0; q < nf; ++q) {
+        full[free_cols[q]] = ws.x[q];
+        ws.positive[free_cols[q]] = ws.x[q] > 0.0;
+      }
+      bool changed = false;
+      for (int q = 0; q < nf; ++q) {
+        const int j = free_cols[q];
+        if (ws.column_kind[j] == kFriction) {
+          const double lim = limit[ws.column_index[j]];
+          if (full[j] > lim * (1.0 + 1e-12) + 1e-15) {
+            ws.fixed[j] = 1;
+            changed = true;
+          }
         }
       }
+      if (changed) continue;
+      // Release check: the most violated fixed hole with capacity, if any.
+      ws.r_full = ws.b - ws.A * full;
+      int release = -1;
+      double worst = -release_tol;
+      for (int j = 0; j < cols; ++j) {
+        if (!ws.fixed[j] || !(limit[ws.column_index[j]] > 0.0)) continue;
+        const double w = ws.A.col(j).dot(ws.r_full);
+        if (w < worst) worst = w, release = j;
+      }
+      if (release < 0) return true;
+      ws.fixed[release] = 0;
     }
-    if (!newly_fixed) break;
-  }
+    return false;
+  };
+  if (!solvePasses(true) && !solvePasses(false)) s.converged = false;
 
   ws.last_kind = ws.column_kind;
   ws.last_index = ws.column_index;
   ws.last_positive.resize(cols);
-  for (int j = 0; j < cols; ++j) ws.last_positive[j] = !ws.fixed[j] && full[j] > 0.0;
+  ws.last_fixed.resize(cols);
+  for (int j = 0; j < cols; ++j) {
+    ws.last_positive[j] = !ws.fixed[j] && full[j] > 0.0;
+    ws.last_fixed[j] = ws.fixed[j] && limit[ws.column_index[j]] > 0.0;
+  }
 
   double r2 = 0.0;
   for (int r = 0; r < balance_rows; ++r) {

@@ -70,6 +70,37 @@ TEST(TensionKernel, FrictionSharesTheLoadAndSaturates) {
   EXPECT_GT(s.residual, 0.1);  // 0.4 N the holes cannot hold
 }
 
+// The solve starts from the last one's holes at their limit; a hole that should grip
+// below its limit now is let go again. Pulls going up and down through the holes'
+// thresholds: each answer is a fresh workspace's (the bounded problem has one answer),
+// which and how many holes are at their limit exactly, the forces to 1e-6 N: the split
+// of the grip among holes is set only by the 1e-5 regularisation rows, through normal
+// equations of condition ~1e10, so two paths to it agree to ~1e-7 N, not to 1e-16.
+TEST(TensionKernel, AWarmStartFromLastStepsSlidingHolesGivesTheColdAnswer) {
+  const Vec3 e = Vec3::UnitX();
+  TensionProblem p;
+  p.span_direction_W = {e, Vec3(1, 0.2, 0).normalized(), e};
+  p.span_taut = {1, 1, 1};
+  p.hole_tangent_W = {Vec3::Zero(), e, e, e};
+  p.sliding_threshold = {0, 0.5, 0.3, 0.4};
+  TensionSolution warm, cold;
+  TensionWorkspace ws;
+  for (double pull : {0.2, 1.6, 0.5, 1.1, 0.1, 2.0, 0.9, 0.0, 1.3}) {
+    p.external_force_W = {-pull * e, Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+    solveTension(p, warm, ws);
+    TensionWorkspace fresh;
+    solveTension(p, cold, fresh);
+    EXPECT_TRUE(warm.converged && cold.converged) << pull;
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(warm.tension[k], cold.tension[k], 1e-6) << pull;
+    for (int c = 1; c < 4; ++c) {
+      EXPECT_NEAR(warm.friction[c], cold.friction[c], 1e-6) << pull;
+      EXPECT_EQ(warm.at_friction_limit[c], cold.at_friction_limit[c]) << pull << " hole " << c;
+      EXPECT_LE(warm.friction[c], p.sliding_threshold[c] + 1e-12);
+    }
+    EXPECT_NEAR(warm.residual, cold.residual, 1e-6) << pull;
+  }
+}
+
 TEST(Tension, StraightThroughThreeHolesKnotSeatedFrictionless) {
   SutureDef def;
   def.sliding_threshold = 0.0;

@@ -57,11 +57,13 @@ struct TensionWorkspace {
   Eigen::MatrixXd A_free;
   Eigen::VectorXd b_free, full;
   NnlsWorkspace nnls;
-  // Warm start: which columns came out positive, per pass (by free column) and from
-  // the last solve (by column kind and index), as the NNLS guess.
+  // Warm start: which columns came out positive, per pass, and from the last solve (by
+  // column kind and index) which were positive and which holes were held at their
+  // limit, as the starting guesses.
   std::vector<char> guess, positive;
   std::vector<int> last_kind, last_index;
-  std::vector<char> last_positive;
+  std::vector<char> last_positive, last_fixed;  // last_fixed: held at its limit
+  Eigen::VectorXd r_full;                       // b - A x, for the release check
 };
 
 // @pre sizes: span arrays m, node arrays m + 1; unit directions.
