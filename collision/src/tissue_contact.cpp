@@ -2,6 +2,7 @@
 
 #include <sutura/collision/broad_phase.hpp>
 #include <sutura/collision/point_triangle.hpp>
+#include <sutura/collision/segment_segment.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -17,6 +18,8 @@ void validate(const TissueProximityDef& def) {
     throw InputError("TissueProximityDef::max_depth", "must be finite and >= 0 m, got " + std::to_string(def.max_depth));
   if (def.exclusion_rings < 1)
     throw InputError("TissueProximityDef::exclusion_rings", "must be >= 1, got " + std::to_string(def.exclusion_rings));
+  if (!(def.feature_angle >= 0.0 && def.feature_angle <= 3.14159265358979323846))
+    throw InputError("TissueProximityDef::feature_angle", "must be in [0, pi] rad, got " + std::to_string(def.feature_angle));
 }
 
 std::vector<int> connectedComponents(std::span<const Triangle> triangles, int vertex_count) {
@@ -131,6 +134,42 @@ TissueProximity::TissueProximity(std::span<const Triangle> triangles, int vertex
   adjacency_.resize(edges.size());
   for (std::size_t k = 0; k < edges.size(); ++k) adjacency_[k] = edges[k].second;
   ring_stamp_.assign(vertex_count, -1);
+  findFeatureEdges(nullptr);
+}
+
+TissueProximity::TissueProximity(std::span<const Triangle> triangles, const Points3& rest_W, const TissueProximityDef& def)
+    : TissueProximity(triangles, static_cast<int>(rest_W.cols()), def) {
+  if (!rest_W.allFinite()) throw InputError("TissueProximity.rest_W", "non-finite position");
+  findFeatureEdges(&rest_W);
+}
+
+void TissueProximity::findFeatureEdges(const Points3* rest_W) {
+  feature_edges_.clear();
+  // (lower node, higher node, triangle) for every triangle edge, grouped by edge.
+  std::vector<std::array<int, 3>> edges;
+  edges.reserve(3 * triangles_.size());
+  for (std::size_t t = 0; t < triangles_.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const int a = triangles_[t][k], b = triangles_[t][(k + 1) % 3];
+      edges.push_back({std::min(a, b), std::max(a, b), static_cast<int>(t)});
+    }
+  std::sort(edges.begin(), edges.end());
+  const double cos_limit = std::cos(def_.feature_angle);
+  auto normal = [&](int t) {
+    const Triangle& tri = triangles_[t];
+    const Vec3 n = (rest_W->col(tri[1]) - rest_W->col(tri[0])).cross(rest_W->col(tri[2]) - rest_W->col(tri[0]));
+    const double len = n.norm();
+    return len > 0.0 ? Vec3(n / len) : Vec3::Zero();
+  };
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i + 1;
+    while (j < edges.size() && edges[j][0] == edges[i][0] && edges[j][1] == edges[i][1]) ++j;
+    bool feature = j - i != 2;  // a boundary edge, or a non-manifold one
+    // Two faces: sharp where their normals turn by more than feature_angle.
+    if (!feature && rest_W) feature = normal(edges[i][2]).dot(normal(edges[i + 1][2])) < cos_limit;
+    if (feature) feature_edges_.push_back({edges[i][0], edges[i][1]});
+    i = j;
+  }
 }
 
 // Whether a same-component triangle lies in the vertex's own neighbourhood:
@@ -297,6 +336,105 @@ void TissueProximity::find(const Points3& p_WV, std::span<const TissueContact> p
     }
   }
   if (stats) *stats = local;
+}
+
+namespace {
+
+// Closest points of two edges, with parallel ones (within ~1e-3 rad) taken at the
+// middle of the stretch where they overlap, so a parallel pair has an interior
+// answer where it has one at all.
+SegmentSegmentResult closestEdgePoints(const Vec3& a0, const Vec3& a1, const Vec3& b0, const Vec3& b1) {
+  const Vec3 da = a1 - a0, db = b1 - b0;
+  const double la2 = da.squaredNorm(), lb2 = db.squaredNorm();
+  if (da.cross(db).squaredNorm() > 1e-6 * la2 * lb2 || !(la2 > 0.0) || !(lb2 > 0.0))
+    return closestPointsSegmentSegment(a0, a1, b0, b1);
+  const double u0 = da.dot(b0 - a0) / la2, u1 = da.dot(b1 - a0) / la2;
+  const double lo = std::max(0.0, std::min(u0, u1)), hi = std::min(1.0, std::max(u0, u1));
+  SegmentSegmentResult r;
+  r.s = lo <= hi ? 0.5 * (lo + hi) : (hi < 0.0 ? 0.0 : 1.0);  // no overlap: an end (not interior)
+  r.p_W1 = a0 + r.s * da;
+  r.t = std::clamp(db.dot(r.p_W1 - b0) / lb2, 0.0, 1.0);
+  r.p_W2 = b0 + r.t * db;
+  r.distance = (r.p_W2 - r.p_W1).norm();
+  return r;
+}
+
+}  // namespace
+
+void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeContact> previous,
+                                std::vector<TissueEdgeContact>& out) {
+  const int n = static_cast<int>(component_.size());
+  checkPositions(p_WV, n);
+  out.clear();
+  if (!def_.edge_contact || feature_edges_.empty() || component_count_ < 2) return;
+  const double reach = std::max(def_.margin, def_.max_depth);
+  std::vector<Aabb> part(component_count_, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
+  for (int v = 0; v < n; ++v) {
+    Aabb& b = part[component_[v]];
+    b.lo = b.lo.cwiseMin(p_WV.col(v));
+    b.hi = b.hi.cwiseMax(p_WV.col(v));
+  }
+  // An edge matters only within reach of another part's box.
+  thread_local std::vector<int> near;
+  thread_local std::vector<Aabb> box;
+  near.clear();
+  box.clear();
+  for (std::size_t e = 0; e < feature_edges_.size(); ++e) {
+    const Vec3 p = p_WV.col(feature_edges_[e][0]), q = p_WV.col(feature_edges_[e][1]);
+    const Aabb b{p.cwiseMin(q), p.cwiseMax(q)};
+    const int c = component_[feature_edges_[e][0]];
+    bool any = false;
+    for (int k = 0; k < component_count_ && !any; ++k) any = k != c && b.overlaps(part[k].inflated(reach));
+    if (!any) continue;
+    near.push_back(static_cast<int>(e));
+    box.push_back(b);
+  }
+  constexpr double kInterior = 1e-9;
+  for (std::size_t i = 0; i < near.size(); ++i) {
+    for (std::size_t j = i + 1; j < near.size(); ++j) {
+      int ea = near[i], eb = near[j];
+      int ca = component_[feature_edges_[ea][0]], cb = component_[feature_edges_[eb][0]];
+      if (ca == cb || !box[i].inflated(reach).overlaps(box[j])) continue;
+      if (ca > cb) std::swap(ea, eb), std::swap(ca, cb);
+      const std::array<int, 2>& na = feature_edges_[ea];
+      const std::array<int, 2>& nb = feature_edges_[eb];
+      const SegmentSegmentResult r = closestEdgePoints(p_WV.col(na[0]), p_WV.col(na[1]), p_WV.col(nb[0]), p_WV.col(nb[1]));
+      if (!(r.s > kInterior && r.s < 1.0 - kInterior && r.t > kInterior && r.t < 1.0 - kInterior)) continue;
+      const Vec3 d = r.p_W2 - r.p_W1;
+      auto it = std::lower_bound(previous.begin(), previous.end(), std::pair{ea, eb},
+                                 [](const TissueEdgeContact& c, const std::pair<int, int>& key) {
+                                   return c.edge_a != key.first ? c.edge_a < key.first : c.edge_b < key.second;
+                                 });
+      Vec3 normal;
+      if (it != previous.end() && it->edge_a == ea && it->edge_b == eb) {
+        normal = it->normal_W;
+      } else {
+        // First seen: within the margin and apart, so the side is known.
+        if (!(r.distance < def_.margin) || !(r.distance > 1e-12)) continue;
+        normal = d / r.distance;
+      }
+      const double signed_distance = normal.dot(d);
+      if (!(signed_distance < def_.margin) || !(signed_distance > -def_.max_depth)) continue;
+      TissueEdgeContact c;
+      c.edge_a = ea;
+      c.edge_b = eb;
+      c.nodes_a = na;
+      c.nodes_b = nb;
+      c.component_a = ca;
+      c.component_b = cb;
+      c.s = r.s;
+      c.t = r.t;
+      c.point_a_W = r.p_W1;
+      c.point_b_W = r.p_W2;
+      c.normal_W = normal;
+      c.depth = -signed_distance;
+      c.distance = r.distance;
+      out.push_back(c);
+    }
+  }
+  std::sort(out.begin(), out.end(), [](const TissueEdgeContact& x, const TissueEdgeContact& y) {
+    return x.edge_a != y.edge_a ? x.edge_a < y.edge_a : x.edge_b < y.edge_b;
+  });
 }
 
 void findTissueContactsBruteForce(std::span<const Triangle> triangles, const Points3& p_WV, const TissueProximityDef& def,

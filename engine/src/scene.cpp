@@ -1001,12 +1001,15 @@ void readSuture(const json& j, const std::string& where, suture::SutureDef& d) {
 
 void readTissueContact(const json& j, const std::string& where, TissueContactDef& d) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"stiffness", "margin", "max_depth", "same_component", "exclusion_rings"});
+  Reader::checkKeys(j, where,
+                    {"stiffness", "margin", "max_depth", "same_component", "exclusion_rings", "edge_contact", "feature_angle"});
   optional(j, where, "stiffness", d.stiffness, numberIn("N/m"));
   optional(j, where, "margin", d.proximity.margin, numberIn("m"));
   optional(j, where, "max_depth", d.proximity.max_depth, numberIn("m"));
   optional(j, where, "same_component", d.proximity.same_component, kBool);
   optional(j, where, "exclusion_rings", d.proximity.exclusion_rings, kInt);
+  optional(j, where, "edge_contact", d.proximity.edge_contact, kBool);
+  optional(j, where, "feature_angle", d.proximity.feature_angle, numberIn("rad"));
 }
 
 void readOutputs(const json& j, const std::string& where, OutputDef& outputs) {

@@ -12,13 +12,17 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   const auto t0 = Clock::now();
   // A cut renumbers vertices and triangles: the topology and the side history restart.
   if (!finder_ || topology_version_ != w.topology_version) {
-    finder_.emplace(w.mesh.triangles, w.model.nodeCount(), def_.proximity);
+    // The rest positions pick the sharp (feature) edges for edge-edge contact.
+    finder_.emplace(w.mesh.triangles, w.model.rest_positions, def_.proximity);
     topology_version_ = w.topology_version;
     previous_.clear();
+    previous_edges_.clear();
     held_normal_.clear();
   }
   finder_->find(w.state.x, previous_, contacts_);
   previous_ = contacts_;
+  finder_->findEdges(w.state.x, previous_edges_, edge_contacts_);
+  previous_edges_ = edge_contacts_;
 
   (void)dt;
   first_spring_ = w.contact_springs.size();
@@ -54,12 +58,31 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   }
   std::sort(held_next_.begin(), held_next_.end());
   std::swap(held_normal_, held_next_);
+  // Edge against edge, where rims meet: the springs on the four nodes at the closest
+  // points, gap n . (p_a(x) - p_b(x)) = the depth at the start of the step, edge b
+  // pushed along +n and edge a along -n. Pushing pairs only, as above.
+  edge_pushing_.clear();
+  for (std::size_t k = 0; k < edge_contacts_.size(); ++k) {
+    const collision::TissueEdgeContact& c = edge_contacts_[k];
+    if (!(c.depth > 0.0)) continue;
+    tissue::ContactSpring spring;
+    spring.nodes = {c.nodes_a[0], c.nodes_a[1], c.nodes_b[0], c.nodes_b[1]};
+    spring.weights = {1.0 - c.s, c.s, -(1.0 - c.t), -c.t};
+    spring.normal_W = c.normal_W;
+    spring.offset = 0.0;
+    spring.stiffness = def_.stiffness;
+    w.contact_springs.push_back(spring);
+    edge_pushing_.push_back(static_cast<int>(k));
+  }
   out_.contacts = static_cast<int>(contacts_.size());
   out_.pushing = static_cast<int>(pushing_.size());
+  out_.edge_contacts = static_cast<int>(edge_contacts_.size());
+  out_.edge_pushing = static_cast<int>(edge_pushing_.size());
   out_.us = microsecondsSince(t0);
 }
 
 void TissueContactStage::finish(World::Impl& w, bool stable) {
+  out_.edge_normal_force = 0.0;
   out_.on_vertices_W.setZero();
   out_.on_triangles_W.setZero();
   out_.normal_force = 0.0;
@@ -76,6 +99,19 @@ void TissueContactStage::finish(World::Impl& w, bool stable) {
       out_.on_triangles_W += f_triangle;
       out_.normal_force += f_vertex.norm();
       // The pair's own depth at the end of the step, both sides where they are now.
+      out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
+    }
+    // Edge pairs: edge b's side with the vertices, edge a's with the triangles.
+    for (std::size_t p = 0; p < edge_pushing_.size(); ++p) {
+      const tissue::ContactSpring& sp = w.contact_springs[first_spring_ + pushing_.size() + p];
+      const double magnitude = sp.force(w.state.x);
+      Vec3 f_a = Vec3::Zero(), f_b = Vec3::Zero();
+      for (int j = 0; j < 2; ++j) f_a -= (magnitude * sp.weights[j]) * sp.normal_W;
+      for (int j = 2; j < 4; ++j) f_b -= (magnitude * sp.weights[j]) * sp.normal_W;
+      out_.on_vertices_W += f_b;
+      out_.on_triangles_W += f_a;
+      out_.normal_force += f_b.norm();
+      out_.edge_normal_force += f_b.norm();
       out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
     }
   }

@@ -319,6 +319,127 @@ TEST(TissueContact, BadInputThrowsNamingTheField) {
   x(1, 4) = INFINITY;
   EXPECT_EQ(where([&] { finder.find(x, {}, out); }), "TissueProximity::find.p_WV");
   EXPECT_EQ(where([&] { finder.find(Points3(s.x.leftCols(6)), {}, out); }), "TissueProximity::find.p_WV");
+  std::vector<TissueEdgeContact> edges;
+  EXPECT_EQ(where([&] { finder.findEdges(x, {}, edges); }), "TissueProximity::find.p_WV");
+  bad = {};
+  bad.feature_angle = -0.1;
+  EXPECT_EQ(where([&] { validate(bad); }), "TissueProximityDef::feature_angle");
+  Points3 rest = s.x;
+  rest(2, 0) = NAN;
+  EXPECT_EQ(where([&] { TissueProximity(s.triangles, rest, {}); }), "TissueProximity.rest_W");
+}
+
+// Two parts meeting edge on: triangle A in the xz-plane below its boundary edge
+// along x, triangle B in the yz-plane above its boundary edge along y, the edges
+// crossing over the origin d apart in z. No vertex comes near a face, so only the
+// edge pair sees it: at the edges' middles, normal +z, distance d.
+Surface crossedEdges(double d) {
+  Surface s;
+  s.x.resize(3, 6);
+  s.x.col(0) = Vec3(-1e-3, 0, 0);
+  s.x.col(1) = Vec3(1e-3, 0, 0);
+  s.x.col(2) = Vec3(0, 0, -1e-3);
+  s.x.col(3) = Vec3(0.2e-3, -1e-3, d);
+  s.x.col(4) = Vec3(0.2e-3, 1e-3, d);
+  s.x.col(5) = Vec3(0.2e-3, 0, d + 1e-3);
+  s.triangles = {{0, 1, 2}, {3, 4, 5}};
+  return s;
+}
+
+TEST(TissueEdgeContact, CrossedRimsAreSeenByTheEdgePairAlone) {
+  const Surface s = crossedEdges(0.05e-3);
+  TissueProximity finder(s.triangles, s.x, {});
+  std::vector<TissueContact> vertex_pairs;
+  finder.find(s.x, {}, vertex_pairs);
+  EXPECT_TRUE(vertex_pairs.empty());
+  std::vector<TissueEdgeContact> out;
+  finder.findEdges(s.x, {}, out);
+  ASSERT_EQ(out.size(), 1u);
+  const TissueEdgeContact& c = out[0];
+  const auto& fe = finder.featureEdges();
+  EXPECT_EQ(fe[c.edge_a], (std::array<int, 2>{0, 1}));
+  EXPECT_EQ(fe[c.edge_b], (std::array<int, 2>{3, 4}));
+  EXPECT_EQ(c.component_a, 0);
+  EXPECT_EQ(c.component_b, 1);
+  EXPECT_NEAR(c.s, 0.6, 1e-12);  // x = 0.2 mm on [-1, 1] mm
+  EXPECT_NEAR(c.t, 0.5, 1e-12);
+  EXPECT_NEAR((c.point_a_W - Vec3(0.2e-3, 0, 0)).norm(), 0.0, kLength);
+  EXPECT_NEAR((c.point_b_W - Vec3(0.2e-3, 0, 0.05e-3)).norm(), 0.0, kLength);
+  EXPECT_NEAR((c.normal_W - Vec3::UnitZ()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(c.distance, 0.05e-3, kLength);
+  EXPECT_NEAR(c.depth, -0.05e-3, kLength);
+
+  // Pushed through: the pair keeps its normal and reports the depth.
+  const Surface through = crossedEdges(-0.08e-3);
+  std::vector<TissueEdgeContact> next;
+  finder.findEdges(through.x, out, next);
+  ASSERT_EQ(next.size(), 1u);
+  EXPECT_NEAR((next[0].normal_W - Vec3::UnitZ()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(next[0].depth, 0.08e-3, kLength);
+  // Seen for the first time, it takes the side it is on now (as a vertex does): a
+  // gap below, the normal -z.
+  finder.findEdges(through.x, {}, next);
+  ASSERT_EQ(next.size(), 1u);
+  EXPECT_NEAR((next[0].normal_W + Vec3::UnitZ()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(next[0].depth, -0.08e-3, kLength);
+  // Beyond max_depth (0.3 mm) it has gone through the wall: left alone.
+  finder.findEdges(crossedEdges(-0.31e-3).x, out, next);
+  EXPECT_TRUE(next.empty());
+  // Outside the margin (0.1 mm): nothing, and nothing looked at.
+  finder.findEdges(crossedEdges(0.11e-3).x, {}, next);
+  EXPECT_TRUE(next.empty());
+  // Turned off.
+  TissueProximityDef off;
+  off.edge_contact = false;
+  TissueProximity no_edges(s.triangles, s.x, off);
+  no_edges.findEdges(s.x, {}, next);
+  EXPECT_TRUE(next.empty());
+}
+
+// Parallel rims (two capped ends face to face): the pair is taken at the middle of
+// the stretch where the edges overlap, not at an end.
+TEST(TissueEdgeContact, ParallelEdgesMeetAtTheMiddleOfTheirOverlap) {
+  Surface s;
+  s.x.resize(3, 6);
+  s.x.col(0) = Vec3(0, 0, 0);
+  s.x.col(1) = Vec3(2e-3, 0, 0);
+  s.x.col(2) = Vec3(1e-3, 0, -1e-3);
+  s.x.col(3) = Vec3(1e-3, 0, 0.05e-3);
+  s.x.col(4) = Vec3(4e-3, 0, 0.05e-3);
+  s.x.col(5) = Vec3(2e-3, 0, 1e-3);
+  s.triangles = {{0, 1, 2}, {3, 4, 5}};
+  TissueProximity finder(s.triangles, s.x, {});
+  std::vector<TissueEdgeContact> out;
+  finder.findEdges(s.x, {}, out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_NEAR(out[0].s, 0.75, 1e-12);        // overlap x in [1, 2] mm: middle 1.5 mm
+  EXPECT_NEAR(out[0].t, 1.0 / 6.0, 1e-12);   // 1.5 mm on [1, 4] mm
+  EXPECT_NEAR(out[0].distance, 0.05e-3, kLength);
+  EXPECT_NEAR((out[0].normal_W - Vec3::UnitZ()).norm(), 0.0, 1e-9);
+}
+
+// Feature edges: boundary edges, and interior edges whose faces turn by more than
+// feature_angle at rest; a flat or gently curved wall's edges are not.
+TEST(TissueEdgeContact, FeatureEdgesAreBoundariesAndSharpFolds) {
+  Surface s;
+  s.x.resize(3, 4);
+  s.x.col(0) = Vec3(0, 0, 0);
+  s.x.col(1) = Vec3(1e-3, 0, 0);
+  s.x.col(2) = Vec3(0, 1e-3, 0);
+  s.x.col(3) = Vec3(1e-3, 1e-3, 0);  // flat square of two triangles
+  s.triangles = {{0, 1, 2}, {1, 3, 2}};
+  const TissueProximity flat(s.triangles, s.x, {});
+  EXPECT_EQ(flat.featureEdges().size(), 4u);  // the four sides; the diagonal is smooth
+  for (const auto& e : flat.featureEdges()) EXPECT_NE(e, (std::array<int, 2>{1, 2}));
+  s.x.col(3) = Vec3(0.5e-3, 0.5e-3, 1e-3);   // folded up by ~110 degrees about the diagonal
+  const TissueProximity folded(s.triangles, s.x, {});
+  EXPECT_EQ(folded.featureEdges().size(), 5u);
+  const TissueProximity topological(s.triangles, 4, {});  // no positions: boundaries only
+  EXPECT_EQ(topological.featureEdges().size(), 4u);
+  // A box: every edge of a face diagonal is smooth, every cube edge sharp (12 of 18).
+  const Surface box = boxSurface(Vec3::Zero(), Vec3(1e-3, 1e-3, 1e-3), 1);
+  const TissueProximity cube(box.triangles, box.x, {});
+  EXPECT_EQ(cube.featureEdges().size(), 12u);
 }
 
 }  // namespace

@@ -27,6 +27,8 @@ struct Sample {
   double cap_gap = 0.0;  // m, along z between the centres of the facing caps
   double travel_a = 0.0, travel_b = 0.0;  // m, the sliding clamps of ends A and B
   int contact_pairs = 0;  // tissue-tissue pairs pushing this step
+  int edge_pairs = 0;     // of the tissue contact's edge-edge pairs (the caps' rims), pushing
+  double contact_imbalance = 0.0;  // |net tissue-contact force| / its normal force
   Vec3 third_law = Vec3::Zero();  // thread on tissue + thread on needle
   double residual = 0.0;
 };
@@ -77,7 +79,10 @@ SceneRun runScene(double duration, const std::string& path = kScene) {
       s.travel_a = clamps[0].travel;
       s.travel_b = clamps[1].travel;
     }
-    s.contact_pairs = world.tissueContact().pushing;
+    const TissueContactReadout tc = world.tissueContact();
+    s.contact_pairs = tc.pushing;
+    s.edge_pairs = tc.edge_pushing;
+    if (tc.normal_force > 0.0) s.contact_imbalance = (tc.on_vertices_W + tc.on_triangles_W).norm() / tc.normal_force;
     s.third_law = r.thread_on_tissue_W + r.thread_on_needle_W;
     s.residual = r.tension_residual;
     run.samples.push_back(s);
@@ -144,10 +149,15 @@ void expectTheEndsClose(const SceneRun& run, const char* model) {
   ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
   EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
   EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
+  int edge_steps = 0;
   for (std::size_t i = touch; i < run.samples.size(); ++i) {
     EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
     EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
+    // Equal and opposite, the caps' rim-to-rim edge pairs included.
+    EXPECT_LT(run.samples[i].contact_imbalance, 1e-12) << "t = " << run.samples[i].t;
+    edge_steps += run.samples[i].edge_pairs > 0;
   }
+  EXPECT_GT(edge_steps, 0) << "the caps' rims never pushed edge to edge";
   const Sample& last = run.samples.back();
   std::printf("%s: knot seated at %.3f s, caps touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n", model,
               run.samples[seat].t, run.samples[touch].t, 1e3 * (last.travel_a - last.travel_b), last.feedback);

@@ -148,6 +148,22 @@ TEST(TissueContactScene, PressedBlocksStopAtThePenaltyDepthAndBalance) {
   EXPECT_LT(up.norm(), 1e-12 * r.normal_force);
   EXPECT_LT(worst_defect, 1e-12);
   EXPECT_EQ(world.takeEvents().size(), 0u);
+  // The facing faces' rims (cube edges, sharp) come within the margin edge to edge
+  // too; the load pulls the faces' insides, so the rims stay apart and do not push.
+  EXPECT_GT(r.edge_contacts, 0);
+  EXPECT_EQ(r.edge_pushing, 0);
+}
+
+// With edge contact off the rims carry nothing and the vertex pairs take it all.
+TEST(TissueContactScene, EdgeContactCanBeTurnedOff) {
+  const TwoBoxes boxes = writeTwoBoxes();
+  World world = World::fromSceneJson(sceneJson(
+      boxes, R"(, "tissue_contact": {"stiffness": )" + std::to_string(kStiffness) + R"(, "margin": 0.0002, "edge_contact": false})"));
+  for (int k = 0; k < 300; ++k) ASSERT_TRUE(world.step()) << "step " << k;
+  const TissueContactReadout r = world.tissueContact();
+  EXPECT_GT(r.pushing, 10);
+  EXPECT_EQ(r.edge_contacts, 0);
+  EXPECT_EQ(r.edge_normal_force, 0.0);
 }
 
 // The same press on the LR and hybrid bodies: the pairs' vertices count as
@@ -205,6 +221,8 @@ TEST(TissueContactScene, BadInputNamesTheField) {
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"max_depth": -1e-4})"), "/tissue_contact/max_depth");
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"exclusion_rings": 0})"), "/tissue_contact/exclusion_rings");
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"same_component": 1})"), "/tissue_contact/same_component");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"feature_angle": 4})"), "/tissue_contact/feature_angle");
+  EXPECT_EQ(errorAt(R"(, "tissue_contact": {"edge_contact": "yes"})"), "/tissue_contact/edge_contact");
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {"stifness": 5})"), "/tissue_contact/stifness");
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {})", "lr"), "no error");  // allowed on LR and hybrid since d8f5fc7
   EXPECT_EQ(errorAt(R"(, "tissue_contact": {})"), "no error");

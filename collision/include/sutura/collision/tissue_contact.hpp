@@ -16,6 +16,7 @@
 
 #include <sutura/collision/contact.hpp>
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -36,9 +37,17 @@ struct TissueProximityDef {
   // the vertex (its own neighbourhood, which the membrane springs already hold).
   bool same_component = false;
   int exclusion_rings = 2;
+  // Edge against edge (findEdges), between feature edges of different parts: a
+  // mesh boundary edge, or one whose two faces turn by more than feature_angle
+  // (rad) at rest. Where parts meet rim to rim (two capped ends' rims, a
+  // transection's cut edges) neither side's vertices need come near the other's
+  // faces; on smooth walls the vertex-triangle pairs already see each other.
+  bool edge_contact = true;
+  double feature_angle = 0.7853981633974483;  // 45 degrees
 };
 // @throws InputError("TissueProximityDef::<field>", ...) for a non-finite or
-// non-positive margin, a non-finite or negative max_depth, exclusion_rings < 1.
+// non-positive margin, a non-finite or negative max_depth, exclusion_rings < 1, a
+// feature_angle outside [0, pi].
 void validate(const TissueProximityDef& def);
 
 // One vertex against one triangle of another part.
@@ -58,6 +67,26 @@ struct TissueContact {
   friend bool operator==(const TissueContact&, const TissueContact&) = default;
 };
 
+// One feature edge against one feature edge of another part, at their closest
+// points interior to both (an end-point closest pair is a vertex's, left to the
+// vertex-triangle pairs). normal_W points from edge a toward the side edge b was on
+// when the pair was first seen within the margin (the segments' closest direction
+// then), and is kept while the pair lasts, like a vertex's side:
+//   depth = -normal_W . (point_b_W - point_a_W)    (> 0 penetrating).
+// The response pushes edge b's nodes along +normal_W and edge a's along -normal_W.
+struct TissueEdgeContact {
+  int edge_a = -1, edge_b = -1;  // indices into TissueProximity::featureEdges(); a's part < b's
+  std::array<int, 2> nodes_a{-1, -1}, nodes_b{-1, -1};
+  int component_a = -1, component_b = -1;
+  double s = 0.0, t = 0.0;       // along each edge from its first node, in (0, 1)
+  Vec3 point_a_W = Vec3::Zero(), point_b_W = Vec3::Zero();
+  Vec3 normal_W = Vec3::UnitZ();
+  double depth = 0.0;            // m; > 0 penetrating
+  double distance = 0.0;         // m, |point_b_W - point_a_W|
+
+  friend bool operator==(const TissueEdgeContact&, const TissueEdgeContact&) = default;
+};
+
 struct TissueContactStats {
   int candidate_pairs = 0;     // (vertex, triangle) pairs the grid passed to the kernel
   int degenerate_skipped = 0;  // triangles of (near) zero area left out this query
@@ -73,7 +102,11 @@ std::vector<int> connectedComponents(std::span<const Triangle> triangles, int ve
 class TissueProximity {
  public:
   // @throws InputError on a bad def, or a triangle index out of [0, vertex_count).
+  // Without rest positions the feature edges are the boundary edges alone.
   TissueProximity(std::span<const Triangle> triangles, int vertex_count, const TissueProximityDef& def = {});
+  // The same, with the rest positions (3 x vertex_count) that pick the sharp edges too.
+  // @throws InputError also on a wrong column count or a non-finite position.
+  TissueProximity(std::span<const Triangle> triangles, const Points3& rest_W, const TissueProximityDef& def = {});
 
   // For every vertex, at most one contact per other part (the nearest triangle of
   // that part; ties to the lower triangle index): reported when, on the vertex's
@@ -85,6 +118,16 @@ class TissueProximity {
   // @throws InputError on a non-finite position or a wrong column count.
   void find(const Points3& p_WV, std::span<const TissueContact> previous, std::vector<TissueContact>& out,
             TissueContactStats* stats = nullptr);
+
+  // Edge-edge contacts between feature edges of different parts (none when
+  // def.edge_contact is off): reported while -max_depth < signed distance < margin
+  // along the pair's normal, which `previous` (the last query's) carries for a
+  // pair seen before; a new pair must be within margin and apart. Parts out of
+  // each other's reach cost their boxes alone. Output sorted by (edge_a, edge_b).
+  // @throws InputError on a non-finite position or a wrong column count.
+  void findEdges(const Points3& p_WV, std::span<const TissueEdgeContact> previous, std::vector<TissueEdgeContact>& out);
+  // The feature edges (node pairs, lower node first), in order of their nodes.
+  const std::vector<std::array<int, 2>>& featureEdges() const { return feature_edges_; }
 
   const std::vector<int>& components() const { return component_; }
   int componentCount() const { return component_count_; }
@@ -98,6 +141,8 @@ class TissueProximity {
   std::vector<int> component_;
   int component_count_ = 0;
   std::vector<int> adjacency_begin_, adjacency_;  // vertex graph (CSR), for the ring exclusion
+  std::vector<std::array<int, 2>> feature_edges_;
+  void findFeatureEdges(const Points3* rest_W);
   // Grid scratch: (cell key, triangle) sorted by key.
   std::vector<std::pair<std::uint64_t, int>> cells_;
   // Ring exclusion scratch: stamp per vertex of the last BFS.

@@ -117,10 +117,17 @@ struct TissueContactReadout {
   bool active = false;
   int contacts = 0;          // vertex-triangle pairs within the margin at the start of the step
   int pushing = 0;           // of those, penetrating: each a spring in the solve
+  // Feature-edge pairs where parts meet rim to rim (collision::TissueEdgeContact),
+  // within the margin, and of those the penetrating ones (a spring each).
+  int edge_contacts = 0;
+  int edge_pushing = 0;
   double max_depth = 0.0;    // m, deepest penetration at the end of the step, over the pushing pairs
-  Vec3 on_vertices_W = Vec3::Zero();   // N, sum of the forces on the contact vertices
-  Vec3 on_triangles_W = Vec3::Zero();  // N, sum of the forces on the contact triangles' nodes
-  double normal_force = 0.0;           // N, sum of |force| on the vertices
+  // N: sums of the forces on the contact vertices (and on the edge pairs' b edges),
+  // and on the contact triangles' nodes (and the a edges): equal and opposite.
+  Vec3 on_vertices_W = Vec3::Zero();
+  Vec3 on_triangles_W = Vec3::Zero();
+  double normal_force = 0.0;           // N, sum of |force| on the vertices and b edges
+  double edge_normal_force = 0.0;      // N, the edge pairs' share of it
   double us = 0.0;                     // microseconds of the detection this step
 };
 
