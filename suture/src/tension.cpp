@@ -102,7 +102,8 @@ void solveTension(const TensionProblem& p, TensionSolution& s, TensionWorkspace&
   std::vector<int>& free_cols = ws.free_cols;
   // Each NNLS guesses its positive set from the previous pass (the first: the last solve).
   ws.positive.assign(cols, 0);
-  std::vector<char> at_limit_before(cols, 0);
+  std::vector<char>& at_limit_before = ws.at_limit_before;
+  at_limit_before.assign(cols, 0);
   for (int j = 0; j < cols; ++j)
     for (std::size_t q = 0; q < ws.last_kind.size(); ++q)
       if (ws.last_kind[q] == ws.column_kind[j] && ws.last_index[q] == ws.column_index[j]) {

@@ -63,6 +63,7 @@ struct TensionWorkspace {
   std::vector<char> guess, positive;
   std::vector<int> last_kind, last_index;
   std::vector<char> last_positive, last_fixed;  // last_fixed: held at its limit
+  std::vector<char> at_limit_before;            // this solve's columns, from last_fixed
   Eigen::VectorXd r_full;                       // b - A x, for the release check
 };
 
