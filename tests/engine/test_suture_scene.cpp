@@ -288,8 +288,9 @@ TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
 // when the world is built (on one end alone, as a cantilever), the ends on
 // sliding clamps. Four piercings within one step of the threshold, the clamps
 // still until the knot seats, then end B slides, the caps touch and stay
-// pressed, and the force never falls. (It ends at 4.6 s: past about 0.45 N the
-// hybrid's caps slip sideways past each other, docs/suture.md.)
+// pressed, and the force never falls, to 4.8 s as on the surface model. (Just
+// after, at 4.85 s and about 0.54 N, the hybrid's caps slip sideways past each
+// other, docs/suture.md; 0.46 N before the rims' edge-edge contact.)
 TEST(SutureScene, OnTheHybridBodyTheWholeStitchClosesTheEnds) {
   const std::string path = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture_hybrid.json";
   const SceneRun run = runScene(loadSceneFile(path).duration, path);
