@@ -24,3 +24,17 @@ endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/consumer/CMakeLists.txt)
   add_subdirectory(consumer)
 endif()
+
+# The command line's mesh generators: `sutura transect` cuts the generated vessel
+# across with the incision in one edit and fails unless that leaves two pieces.
+if(TARGET sutura_cli)
+  add_test(NAME Cli.TransectLeavesTwoPiecesWithOpenRims
+           COMMAND sutura_cli transect --out ${CMAKE_CURRENT_BINARY_DIR}/cli_transected.obj --radius 1.5e-3
+                   --length 25e-3 --rings 26 --around 12 --at 12.5e-3 --gap 5e-3)
+  set_tests_properties(Cli.TransectLeavesTwoPiecesWithOpenRims PROPERTIES LABELS apps
+                       PASS_REGULAR_EXPRESSION "326 vertices, 624 triangles, 12 edges cut, 12 vertices snapped")
+  add_test(NAME Cli.TransectOutsideTheVesselNamesTheOption
+           COMMAND sutura_cli transect --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad.obj --at 0.1)
+  set_tests_properties(Cli.TransectOutsideTheVesselNamesTheOption PROPERTIES LABELS apps
+                       PASS_REGULAR_EXPRESSION "error: --at")
+endif()

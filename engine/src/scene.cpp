@@ -694,7 +694,8 @@ void readVessel(const json& j, const std::string& where, tissue::VesselDef& v) {
 
 void readMesh(const json& j, const std::string& where, const std::string& base_dir, TissueDef& tissue) {
   Reader::requireObject(j, where);
-  Reader::checkKeys(j, where, {"asset", "vessel"});
+  Reader::checkKeys(j, where, {"asset", "vessel", "open"});
+  optional(j, where, "open", tissue.mesh_open, kBool);
   const json* asset = Reader::find(j, "asset");
   const json* vessel = Reader::find(j, "vessel");
   if (asset && vessel)

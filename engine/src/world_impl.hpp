@@ -234,7 +234,9 @@ struct World::Impl {
   static tissue::TriangleMesh loadMesh(const SceneDef& scene) {
     if (scene.tissue.mesh_asset.empty()) return tissue::makeVessel(scene.tissue.vessel);
     tissue::TriangleMesh mesh = tissue::loadObj(scene.tissue.mesh_asset);
-    tissue::validateMesh(mesh, scene.tissue.mesh_asset);
+    tissue::MeshCheckOptions check;
+    check.require_closed = !scene.tissue.mesh_open;
+    tissue::validateMesh(mesh, scene.tissue.mesh_asset, check);
     return mesh;
   }
 

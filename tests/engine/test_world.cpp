@@ -173,6 +173,17 @@ TEST(World, BrokenMeshAssetsNameTheElement) {
   };
   EXPECT_NE(message("open.obj").find("boundary edge"), std::string::npos) << message("open.obj");
   EXPECT_NE(message("degenerate.obj").find("triangle 0"), std::string::npos) << message("degenerate.obj");
+  // Declared open, the same mesh loads (and a broken one still names its element).
+  auto openMessage = [&](const std::string& file) {
+    try {
+      World::fromSceneJson(R"({"tissue": {"mesh": {"asset": ")" + (dir / file).string() + R"(", "open": true}}})");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_EQ(openMessage("open.obj"), "(no error)");
+  EXPECT_NE(openMessage("degenerate.obj").find("triangle 0"), std::string::npos) << openMessage("degenerate.obj");
   fs::remove_all(dir);
 }
 

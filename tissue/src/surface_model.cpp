@@ -34,7 +34,11 @@ MassSpringModel buildSurfaceModel(const TriangleMesh& mesh, const MaterialDef& m
                                   const std::vector<std::uint8_t>& pinned, const Vec3& gravity,
                                   MaterialMapping* mapping) {
   validate(material);
-  validateMesh(mesh, "tissue mesh");
+  // Open meshes are models too (a boundary edge has its spring and no hinge): whether
+  // a scene's asset must be closed is the scene's rule (TissueDef::mesh_open).
+  MeshCheckOptions check;
+  check.require_closed = false;
+  validateMesh(mesh, "tissue mesh", check);
   const int n = mesh.vertexCount();
   if (!pinned.empty() && static_cast<int>(pinned.size()) != n) {
     throw InputError("pinned", "needs one entry per vertex");

@@ -55,6 +55,9 @@ struct PinDef {
 
 struct TissueDef {
   std::string mesh_asset;  // OBJ path (relative to the scene file); empty: generate `vessel`
+  // The asset may have boundary edges (a transected vessel's open rims): it is then
+  // checked for everything but closedness and an enclosed volume.
+  bool mesh_open = false;
   tissue::VesselDef vessel;
   tissue::MaterialDef material;
   ModelKind model = ModelKind::kSurface;
