@@ -196,7 +196,7 @@ int main(int argc, char** argv) {
     thread_med.push_back(quantile(th, 0.5));
     thread_p99.push_back(quantile(th, 0.99));
     const SceneTimes sc = sceneSteps("suture.json");
-    // The same scene on the LR body, regions of 3 mm held at the punctures.
+    // The same scene on the LR body, fixed regions held at the punctures.
     const SceneTimes lr = sceneSteps("suture_lr.json");
     lr_med.push_back(quantile(lr.total, 0.5));
     lr_p99.push_back(quantile(lr.total, 0.99));
@@ -239,12 +239,16 @@ int main(int argc, char** argv) {
               quantile(detect_p99, 0.5), quantile(detect_med, 0.5) / b);
   std::printf("| suture scene, full World::step | %.1f | %.1f | %.1f |\n", quantile(scene_med, 0.5), quantile(scene_p99, 0.5),
               quantile(scene_med, 0.5) / b);
-  std::printf("| suture_lr scene (LR, fixed 3 mm regions at the punctures), full World::step | %.1f | %.1f | %.1f |\n",
-              quantile(lr_med, 0.5), quantile(lr_p99, 0.5), quantile(lr_med, 0.5) / b);
+  // The region sizes as the scene files give them, so the labels cannot go stale.
+  auto regionMm = [](const char* name) {
+    return 1e3 * loadSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/" + name).tissue.localization.initial_radius;
+  };
+  std::printf("| suture_lr scene (LR, fixed %.3g mm regions at the punctures), full World::step | %.1f | %.1f | %.1f |\n",
+              regionMm("suture_lr.json"), quantile(lr_med, 0.5), quantile(lr_p99, 0.5), quantile(lr_med, 0.5) / b);
   std::printf("| suture_lr scene stage `solve` | %.2f | | %.2f |\n", quantile(lr_solve, 0.5), quantile(lr_solve, 0.5) / b);
-  std::printf("| suture_hybrid scene (hybrid, fixed 3 mm regions, sliding clamps, the ends closing), full World::step "
+  std::printf("| suture_hybrid scene (hybrid, fixed %.3g mm regions, sliding clamps, the ends closing), full World::step "
               "| %.1f | %.1f | %.1f |\n",
-              quantile(hy_med, 0.5), quantile(hy_p99, 0.5), quantile(hy_med, 0.5) / b);
+              regionMm("suture_hybrid.json"), quantile(hy_med, 0.5), quantile(hy_p99, 0.5), quantile(hy_med, 0.5) / b);
   std::printf("| suture_hybrid scene stage `solve` | %.2f | | %.2f |\n", quantile(hy_solve, 0.5), quantile(hy_solve, 0.5) / b);
   for (const auto& [name, v] : stage_med)
     std::printf("| scene stage `%s` | %.2f | %.2f | %.2f |\n", name.c_str(), quantile(v, 0.5), quantile(stage_p99[name], 0.5),

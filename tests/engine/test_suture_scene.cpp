@@ -267,7 +267,7 @@ TEST(SutureScene, TheHolesDoNotChatterWhileTheShaftSlides) {
   EXPECT_EQ(count(run, EventKind::kSolverNotConverged), 0);
 }
 
-// assets/scenes/suture_lr.json: the same stitch on the LR body, regions of 3 mm
+// assets/scenes/suture_lr.json: the same stitch on the LR body, regions of 2.5 mm
 // around the needle's contacts and held at every puncture. The stitch is the
 // same: four piercings within one step of the threshold, each handed to the
 // thread, the knot seated, thread loads cancelling.
