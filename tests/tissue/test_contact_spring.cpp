@@ -118,6 +118,60 @@ TEST(ContactSpring4, SettlesAtTheAnalyticStaticSolutionWithForcesEqualAndOpposit
   }
 }
 
+// A saturating spring (max_force, the shaft friction's form): its force k g /
+// sqrt(1 + (k g / F)^2) is k g while small, never past F, its tangent that law's
+// slope; stepped to rest on the supports it settles where the bounded force balances
+// them: g solves g = kDepth - phi(g) (sum_j b_j^2 + 1) / k_s.
+TEST(ContactSpring4, ASaturatingSpringSettlesWhereItsBoundedForceBalancesTheSupports) {
+  const MassSpringModel model = triangleAndVertex(false, false);
+  const std::array<double, 3> b{0.2, 0.3, 0.5};
+  ContactSpring spring = pairSpring(model, b);
+  const double F = 0.2 * kContact * kDepth;  // a fifth of the linear force at rest
+  spring.max_force = F;
+  auto phi = [&](double g) { return kContact * g / std::sqrt(1.0 + std::pow(kContact * g / F, 2)); };
+  // The law and its slope against the closed form and a central difference.
+  Points3 x = model.rest_positions;
+  for (double g : {-3 * kDepth, -0.01 * kDepth, 0.0, 0.01 * kDepth, kDepth, 50 * kDepth}) {
+    x.col(3) = model.rest_positions.col(3) - (g - kDepth) * spring.normal_W;  // the vertex sets the gap
+    ASSERT_NEAR(spring.gap(x), g, 1e-12 * kDepth);
+    EXPECT_NEAR(spring.force(x), phi(g), 1e-12 * F);
+    EXPECT_LE(std::abs(spring.force(x)), F);
+    const double h = 1e-4 * kDepth;
+    const double slope = (phi(g + h) - phi(g - h)) / (2 * h);
+    EXPECT_NEAR(spring.tangentStiffness(x), slope, 1e-6 * kContact) << g;
+  }
+  EXPECT_NEAR(spring.force(x) / F, 1.0, 1e-3);  // 50 depths: saturated
+  // Statics by bisection on the scalar balance, then the integrator's rest state.
+  const double bb = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
+  double lo = 0.0, hi = kDepth;
+  for (int it = 0; it < 200; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (mid - (kDepth - phi(mid) * (bb + 1.0) / kSupport) > 0.0 ? hi : lo) = mid;
+  }
+  const double g_star = 0.5 * (lo + hi);
+  IntegratorDef def;
+  def.newton_tolerance = 1e-12;
+  Integrator integrator(model, def);
+  MassSpringState state = makeState(model);
+  for (int k = 0; k < 60; ++k) {
+    const StepReport r = integrator.step(model, state, 1e-3, {&spring, 1});
+    ASSERT_TRUE(r.stable && r.converged) << "step " << k << ": " << r.failure;
+  }
+  EXPECT_NEAR(spring.gap(state.x), g_star, 1e-9 * kDepth);
+  EXPECT_NEAR(spring.force(state.x), phi(g_star), 1e-9 * F);
+  EXPECT_LT(spring.force(state.x), F);
+  // A bound that is not positive names the field.
+  spring.max_force = 0.0;
+  try {
+    integrator.step(model, state, 1e-3, {&spring, 1});
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "contacts[0].max_force");
+  }
+  spring.max_force = std::nan("");
+  EXPECT_THROW(integrator.step(model, state, 1e-3, {&spring, 1}), InputError);
+}
+
 // One analysis on the first step and one each time a contact couples a pair the
 // pattern does not hold; none while the coupled pairs stay within it. Pairs that
 // stop pushing keep their (zero) blocks until they outnumber the live ones by
