@@ -18,6 +18,8 @@ void validate(const TissueProximityDef& def) {
     throw InputError("TissueProximityDef::max_depth", "must be finite and >= 0 m, got " + std::to_string(def.max_depth));
   if (def.exclusion_rings < 1)
     throw InputError("TissueProximityDef::exclusion_rings", "must be >= 1, got " + std::to_string(def.exclusion_rings));
+  if (!std::isfinite(def.rim_thickness) || def.rim_thickness < 0.0)
+    throw InputError("TissueProximityDef::rim_thickness", "must be finite and >= 0 m, got " + std::to_string(def.rim_thickness));
   if (!(def.feature_angle >= 0.0 && def.feature_angle <= 3.14159265358979323846))
     throw InputError("TissueProximityDef::feature_angle", "must be in [0, pi] rad, got " + std::to_string(def.feature_angle));
 }
@@ -145,6 +147,7 @@ TissueProximity::TissueProximity(std::span<const Triangle> triangles, const Poin
 
 void TissueProximity::findFeatureEdges(const Points3* rest_W) {
   feature_edges_.clear();
+  boundary_edge_.clear();
   // (lower node, higher node, triangle) for every triangle edge, grouped by edge.
   std::vector<std::array<int, 3>> edges;
   edges.reserve(3 * triangles_.size());
@@ -167,7 +170,10 @@ void TissueProximity::findFeatureEdges(const Points3* rest_W) {
     bool feature = j - i != 2;  // a boundary edge, or a non-manifold one
     // Two faces: sharp where their normals turn by more than feature_angle.
     if (!feature && rest_W) feature = normal(edges[i][2]).dot(normal(edges[i + 1][2])) < cos_limit;
-    if (feature) feature_edges_.push_back({edges[i][0], edges[i][1]});
+    if (feature) {
+      feature_edges_.push_back({edges[i][0], edges[i][1]});
+      boundary_edge_.push_back(j - i == 1);
+    }
     i = j;
   }
 }
@@ -367,7 +373,7 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
   checkPositions(p_WV, n);
   out.clear();
   if (!def_.edge_contact || feature_edges_.empty() || component_count_ < 2) return;
-  const double reach = std::max(def_.margin, def_.max_depth);
+  const double reach = std::max(def_.margin, def_.max_depth) + def_.rim_thickness;
   std::vector<Aabb> part(component_count_, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
   for (int v = 0; v < n; ++v) {
     Aabb& b = part[component_[v]];
@@ -401,6 +407,7 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
       const SegmentSegmentResult r = closestEdgePoints(p_WV.col(na[0]), p_WV.col(na[1]), p_WV.col(nb[0]), p_WV.col(nb[1]));
       if (!(r.s > kInterior && r.s < 1.0 - kInterior && r.t > kInterior && r.t < 1.0 - kInterior)) continue;
       const Vec3 d = r.p_W2 - r.p_W1;
+      const double contact_reach = 0.5 * def_.rim_thickness * (boundary_edge_[ea] + boundary_edge_[eb]);
       auto it = std::lower_bound(previous.begin(), previous.end(), std::pair{ea, eb},
                                  [](const TissueEdgeContact& c, const std::pair<int, int>& key) {
                                    return c.edge_a != key.first ? c.edge_a < key.first : c.edge_b < key.second;
@@ -410,10 +417,10 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
         normal = it->normal_W;
       } else {
         // First seen: within the margin and apart, so the side is known.
-        if (!(r.distance < def_.margin) || !(r.distance > 1e-12)) continue;
+        if (!(r.distance < def_.margin + contact_reach) || !(r.distance > 1e-12)) continue;
         normal = d / r.distance;
       }
-      const double signed_distance = normal.dot(d);
+      const double signed_distance = normal.dot(d) - contact_reach;
       if (!(signed_distance < def_.margin) || !(signed_distance > -def_.max_depth)) continue;
       TissueEdgeContact c;
       c.edge_a = ea;
@@ -429,6 +436,7 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
       c.normal_W = normal;
       c.depth = -signed_distance;
       c.distance = r.distance;
+      c.reach = contact_reach;
       out.push_back(c);
     }
   }

@@ -1003,7 +1003,8 @@ void readSuture(const json& j, const std::string& where, suture::SutureDef& d) {
 void readTissueContact(const json& j, const std::string& where, TissueContactDef& d) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where,
-                    {"stiffness", "margin", "max_depth", "same_component", "exclusion_rings", "edge_contact", "feature_angle"});
+                    {"stiffness", "margin", "max_depth", "same_component", "exclusion_rings", "edge_contact", "feature_angle",
+                     "rim_thickness"});
   optional(j, where, "stiffness", d.stiffness, numberIn("N/m"));
   optional(j, where, "margin", d.proximity.margin, numberIn("m"));
   optional(j, where, "max_depth", d.proximity.max_depth, numberIn("m"));
@@ -1011,6 +1012,10 @@ void readTissueContact(const json& j, const std::string& where, TissueContactDef
   optional(j, where, "exclusion_rings", d.proximity.exclusion_rings, kInt);
   optional(j, where, "edge_contact", d.proximity.edge_contact, kBool);
   optional(j, where, "feature_angle", d.proximity.feature_angle, numberIn("rad"));
+  if (Reader::find(j, "rim_thickness")) {
+    optional(j, where, "rim_thickness", d.proximity.rim_thickness, numberIn("m"));
+    d.rim_thickness = d.proximity.rim_thickness;
+  }
 }
 
 void readOutputs(const json& j, const std::string& where, OutputDef& outputs) {

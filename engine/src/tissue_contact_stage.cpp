@@ -6,7 +6,11 @@
 
 namespace sutura {
 
-TissueContactStage::TissueContactStage(World::Impl& w) : def_(*w.scene.tissue_contact) { out_.active = true; }
+TissueContactStage::TissueContactStage(World::Impl& w) : def_(*w.scene.tissue_contact) {
+  // An open rim is as thick as the wall unless the scene says otherwise.
+  def_.proximity.rim_thickness = def_.rim_thickness.value_or(w.scene.tissue.material.thickness);
+  out_.active = true;
+}
 
 void TissueContactStage::add(World::Impl& w, double dt) {
   const auto t0 = Clock::now();
@@ -59,8 +63,8 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   std::sort(held_next_.begin(), held_next_.end());
   std::swap(held_normal_, held_next_);
   // Edge against edge, where rims meet: the springs on the four nodes at the closest
-  // points, gap n . (p_a(x) - p_b(x)) = the depth at the start of the step, edge b
-  // pushed along +n and edge a along -n. Pushing pairs only, as above.
+  // points, gap n . (p_a(x) - p_b(x)) + reach = the depth at the start of the step,
+  // edge b pushed along +n and edge a along -n. Pushing pairs only, as above.
   edge_pushing_.clear();
   for (std::size_t k = 0; k < edge_contacts_.size(); ++k) {
     const collision::TissueEdgeContact& c = edge_contacts_[k];
@@ -69,7 +73,7 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     spring.nodes = {c.nodes_a[0], c.nodes_a[1], c.nodes_b[0], c.nodes_b[1]};
     spring.weights = {1.0 - c.s, c.s, -(1.0 - c.t), -c.t};
     spring.normal_W = c.normal_W;
-    spring.offset = 0.0;
+    spring.offset = c.reach;  // gap n . (p_a - p_b) + reach = the depth
     spring.stiffness = def_.stiffness;
     w.contact_springs.push_back(spring);
     edge_pushing_.push_back(static_cast<int>(k));

@@ -396,6 +396,27 @@ TEST(TissueEdgeContact, CrossedRimsAreSeenByTheEdgePairAlone) {
   EXPECT_TRUE(next.empty());
 }
 
+// Open rims have the wall's thickness: boundary edges meet once their centre lines
+// come within rim_thickness (half each), so rims that would pass 0.3 mm apart meet.
+TEST(TissueEdgeContact, OpenRimsMeetAtTheWallsThickness) {
+  const Surface s = crossedEdges(0.3e-3);  // both edges are boundary edges
+  TissueProximity thin(s.triangles, s.x, {});
+  std::vector<TissueEdgeContact> out;
+  thin.findEdges(s.x, {}, out);
+  EXPECT_TRUE(out.empty());  // 0.3 mm apart, beyond the 0.1 mm margin
+  TissueProximityDef def;
+  def.rim_thickness = 0.5e-3;
+  TissueProximity thick(s.triangles, s.x, def);
+  thick.findEdges(s.x, {}, out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_NEAR(out[0].reach, 0.5e-3, kLength);
+  EXPECT_NEAR(out[0].depth, 0.2e-3, kLength);  // 0.5 mm of wall, 0.3 mm apart
+  EXPECT_NEAR((out[0].normal_W - Vec3::UnitZ()).norm(), 0.0, 1e-12);
+  TissueProximityDef bad;
+  bad.rim_thickness = -1e-3;
+  EXPECT_THROW(validate(bad), InputError);
+}
+
 // Parallel rims (two capped ends face to face): the pair is taken at the middle of
 // the stretch where the edges overlap, not at an end.
 TEST(TissueEdgeContact, ParallelEdgesMeetAtTheMiddleOfTheirOverlap) {

@@ -44,10 +44,16 @@ struct TissueProximityDef {
   // faces; on smooth walls the vertex-triangle pairs already see each other.
   bool edge_contact = true;
   double feature_angle = 0.7853981633974483;  // 45 degrees
+  // m. The wall's thickness at an open rim (a boundary edge): there the one-layer
+  // surface ends in a face of this width, so a boundary edge meets another edge
+  // when their centre lines come within half of it each (a sharp edge of a closed
+  // surface, whose faces already bound it, has none). Rims radially offset by less
+  // than this then meet instead of passing one inside the other.
+  double rim_thickness = 0.0;
 };
 // @throws InputError("TissueProximityDef::<field>", ...) for a non-finite or
 // non-positive margin, a non-finite or negative max_depth, exclusion_rings < 1, a
-// feature_angle outside [0, pi].
+// feature_angle outside [0, pi], a non-finite or negative rim_thickness.
 void validate(const TissueProximityDef& def);
 
 // One vertex against one triangle of another part.
@@ -72,7 +78,8 @@ struct TissueContact {
 // vertex-triangle pairs). normal_W points from edge a toward the side edge b was on
 // when the pair was first seen within the margin (the segments' closest direction
 // then), and is kept while the pair lasts, like a vertex's side:
-//   depth = -normal_W . (point_b_W - point_a_W)    (> 0 penetrating).
+//   depth = reach - normal_W . (point_b_W - point_a_W)    (> 0 penetrating),
+// reach the two edges' half rim thicknesses summed (zero between sharp edges).
 // The response pushes edge b's nodes along +normal_W and edge a's along -normal_W.
 struct TissueEdgeContact {
   int edge_a = -1, edge_b = -1;  // indices into TissueProximity::featureEdges(); a's part < b's
@@ -83,6 +90,7 @@ struct TissueEdgeContact {
   Vec3 normal_W = Vec3::UnitZ();
   double depth = 0.0;            // m; > 0 penetrating
   double distance = 0.0;         // m, |point_b_W - point_a_W|
+  double reach = 0.0;            // m, the edges' contact distance (half rim thicknesses)
 
   friend bool operator==(const TissueEdgeContact&, const TissueEdgeContact&) = default;
 };
@@ -142,6 +150,7 @@ class TissueProximity {
   int component_count_ = 0;
   std::vector<int> adjacency_begin_, adjacency_;  // vertex graph (CSR), for the ring exclusion
   std::vector<std::array<int, 2>> feature_edges_;
+  std::vector<std::uint8_t> boundary_edge_;  // per feature edge: on one triangle only
   void findFeatureEdges(const Points3* rest_W);
   // Grid scratch: (cell key, triangle) sorted by key.
   std::vector<std::pair<std::uint64_t, int>> cells_;

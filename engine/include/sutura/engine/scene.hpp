@@ -123,6 +123,9 @@ struct OutputDef {
 struct TissueContactDef {
   double stiffness = 500.0;  // N/m per vertex contact
   collision::TissueProximityDef proximity;
+  // m: the open rims' contact thickness (TissueProximityDef::rim_thickness);
+  // unset: the tissue material's wall thickness.
+  std::optional<double> rim_thickness;
 };
 
 struct SceneDef {
