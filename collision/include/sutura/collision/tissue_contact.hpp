@@ -131,7 +131,9 @@ class TissueProximity {
   // def.edge_contact is off): reported while -max_depth < signed distance < margin
   // along the pair's normal, which `previous` (the last query's) carries for a
   // pair seen before; a new pair must be within margin and apart. Parts out of
-  // each other's reach cost their boxes alone. Output sorted by (edge_a, edge_b).
+  // each other's reach cost their boxes alone; the feature edges within reach of
+  // another part are then paired by brute force with a box test (rims: tens of
+  // edges). Output sorted by (edge_a, edge_b).
   // @throws InputError on a non-finite position or a wrong column count.
   void findEdges(const Points3& p_WV, std::span<const TissueEdgeContact> previous, std::vector<TissueEdgeContact>& out);
   // The feature edges (node pairs, lower node first), in order of their nodes.
