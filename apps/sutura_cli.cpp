@@ -68,6 +68,17 @@ int runCommand(const std::vector<std::string>& args) {
   return s.halted ? 3 : 0;
 }
 
+// The generated vessel's options, shared by `vessel` and `transect`: false if `flag`
+// is none of them.
+bool vesselOption(const std::string& flag, const std::string& value, sutura::tissue::VesselDef& def) {
+  if (flag == "--radius") def.radius = parseNumber(flag, value);
+  else if (flag == "--length") def.length = parseNumber(flag, value);
+  else if (flag == "--rings") def.rings = static_cast<int>(parseNumber(flag, value));
+  else if (flag == "--around") def.around = static_cast<int>(parseNumber(flag, value));
+  else return false;
+  return true;
+}
+
 int vesselCommand(const std::vector<std::string>& args) {
   sutura::tissue::VesselDef def;
   std::string out;
@@ -75,10 +86,7 @@ int vesselCommand(const std::vector<std::string>& args) {
     const std::string& flag = args[i];
     const std::string& value = args[i + 1];
     if (flag == "--out") out = value;
-    else if (flag == "--radius") def.radius = parseNumber(flag, value);
-    else if (flag == "--length") def.length = parseNumber(flag, value);
-    else if (flag == "--rings") def.rings = static_cast<int>(parseNumber(flag, value));
-    else if (flag == "--around") def.around = static_cast<int>(parseNumber(flag, value));
+    else if (vesselOption(flag, value, def)) continue;
     else {
       std::fprintf(stderr, "sutura vessel: unknown option \"%s\"\n", flag.c_str());
       return usage(2);
@@ -105,10 +113,7 @@ int transectCommand(const std::vector<std::string>& args) {
     const std::string& flag = args[i];
     const std::string& value = args[i + 1];
     if (flag == "--out") out = value;
-    else if (flag == "--radius") def.radius = parseNumber(flag, value);
-    else if (flag == "--length") def.length = parseNumber(flag, value);
-    else if (flag == "--rings") def.rings = static_cast<int>(parseNumber(flag, value));
-    else if (flag == "--around") def.around = static_cast<int>(parseNumber(flag, value));
+    else if (vesselOption(flag, value, def)) continue;
     else if (flag == "--at") at = parseNumber(flag, value);
     else if (flag == "--gap") gap = parseNumber(flag, value);
     else {

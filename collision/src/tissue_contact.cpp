@@ -221,6 +221,17 @@ void offer(std::vector<Candidate>& best, int triangle, int component, const Poin
   best.push_back({triangle, component, r, n_W});
 }
 
+// Each part's (connected component's) bounding box at p_WV.
+std::vector<Aabb> partBoxes(const Points3& p_WV, const std::vector<int>& component, int count) {
+  std::vector<Aabb> part(count, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
+  for (int v = 0; v < static_cast<int>(component.size()); ++v) {
+    Aabb& b = part[component[v]];
+    b.lo = b.lo.cwiseMin(p_WV.col(v));
+    b.hi = b.hi.cwiseMax(p_WV.col(v));
+  }
+  return part;
+}
+
 TriangleGeom geomOf(const Triangle& t, const Points3& p_WV) { return {p_WV.col(t[0]), p_WV.col(t[1]), p_WV.col(t[2])}; }
 
 void emit(int vertex, int vertex_component, std::vector<Candidate>& best, const Vec3& p_WV,
@@ -245,12 +256,7 @@ void TissueProximity::find(const Points3& p_WV, std::span<const TissueContact> p
   // Part boxes: with different parts only, a triangle matters only where it comes
   // within reach of another part's box, and a vertex only inside one; this keeps
   // the grid to the region where the parts meet.
-  std::vector<Aabb> part(component_count_, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
-  for (int v = 0; v < n; ++v) {
-    Aabb& b = part[component_[v]];
-    b.lo = b.lo.cwiseMin(p_WV.col(v));
-    b.hi = b.hi.cwiseMax(p_WV.col(v));
-  }
+  const std::vector<Aabb> part = partBoxes(p_WV, component_, component_count_);
   if (!def_.same_component) {
     // No two parts within reach of each other: nothing can touch, so no triangle or
     // vertex is looked at (two vessel ends apart cost the boxes alone).
@@ -374,12 +380,7 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
   out.clear();
   if (!def_.edge_contact || feature_edges_.empty() || component_count_ < 2) return;
   const double reach = std::max(def_.margin, def_.max_depth) + def_.rim_thickness;
-  std::vector<Aabb> part(component_count_, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
-  for (int v = 0; v < n; ++v) {
-    Aabb& b = part[component_[v]];
-    b.lo = b.lo.cwiseMin(p_WV.col(v));
-    b.hi = b.hi.cwiseMax(p_WV.col(v));
-  }
+  const std::vector<Aabb> part = partBoxes(p_WV, component_, component_count_);
   // An edge matters only within reach of another part's box.
   thread_local std::vector<int> near;
   thread_local std::vector<Aabb> box;

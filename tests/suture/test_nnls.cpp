@@ -25,18 +25,26 @@ double bruteForceObjective(const Eigen::MatrixXd& A, const Eigen::VectorXd& b) {
   return best;
 }
 
+// A standard-normal A (rows x cols) and b, drawn row by row: b's entry, then A's row.
+void randomProblem(std::mt19937& rng, std::normal_distribution<double>& g, int rows, int cols, Eigen::MatrixXd& A,
+                   Eigen::VectorXd& b) {
+  A.resize(rows, cols);
+  b.resize(rows);
+  for (int i = 0; i < rows; ++i) {
+    b[i] = g(rng);
+    for (int j = 0; j < cols; ++j) A(i, j) = g(rng);
+  }
+}
+
 TEST(Nnls, MatchesBruteForceAndSatisfiesKkt) {
   std::mt19937 rng(2024);
   std::normal_distribution<double> g;
   NnlsWorkspace ws;
   for (int trial = 0; trial < 300; ++trial) {
     const int rows = 3 + trial % 6, cols = 1 + trial % 6;
-    Eigen::MatrixXd A(rows, cols);
-    Eigen::VectorXd b(rows), x;
-    for (int i = 0; i < rows; ++i) {
-      b[i] = g(rng);
-      for (int j = 0; j < cols; ++j) A(i, j) = g(rng);
-    }
+    Eigen::MatrixXd A;
+    Eigen::VectorXd b, x;
+    randomProblem(rng, g, rows, cols, A, b);
     const NnlsResult r = solveNnls(A, b, x, ws);
     ASSERT_TRUE(r.converged) << "trial " << trial;
     EXPECT_TRUE((x.array() >= 0.0).all());
@@ -59,12 +67,9 @@ TEST(Nnls, AnyGuessOfThePositiveSetGivesTheColdAnswer) {
   NnlsWorkspace ws;
   for (int trial = 0; trial < 200; ++trial) {
     const int rows = 4 + trial % 5, cols = 1 + trial % 4;
-    Eigen::MatrixXd A(rows, cols);
-    Eigen::VectorXd b(rows), cold, warm;
-    for (int i = 0; i < rows; ++i) {
-      b[i] = g(rng);
-      for (int j = 0; j < cols; ++j) A(i, j) = g(rng);
-    }
+    Eigen::MatrixXd A;
+    Eigen::VectorXd b, cold, warm;
+    randomProblem(rng, g, rows, cols, A, b);
     ASSERT_TRUE(solveNnls(A, b, cold, ws).converged);
     std::vector<char> right(cols);
     for (int j = 0; j < cols; ++j) right[j] = cold[j] > 0.0;

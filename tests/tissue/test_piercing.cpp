@@ -269,17 +269,27 @@ TEST(Piercing, SnapsToANearbyNodeWithinTheSnapDistance) {
   EXPECT_LE(jump, def.snap_distance);
 }
 
+// The shaft tests' set-up: the patch pressed with 0.8 N and pierced at b by a vertical
+// shaft (threshold 0.5 N), one puncture held.
+class PiercedPatch : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    patch.press(0.8);
+    shaft = verticalShaft(patch.point(b));
+    def.threshold = 0.5;
+    st = pierceAt(patch, def, shaft, b);
+    ASSERT_EQ(st.punctures.size(), 1u);
+  }
+  Patch patch;
+  const Vec3 b{0.3, 0.3, 0.4};
+  std::vector<Vec3> shaft;
+  PiercingDef def;
+  PiercingState st;
+};
+
 // Friction: against the relative motion, equal and opposite, regularised, zero at rest.
 // The hold: a linear transverse spring pulling the hole onto the shaft, no axial part.
-TEST(Piercing, ShaftFrictionAndHold) {
-  Patch patch;
-  patch.press(0.8);
-  const Vec3 b(0.3, 0.3, 0.4);
-  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
-  PiercingDef def;
-  def.threshold = 0.5;
-  PiercingState st = pierceAt(patch, def, shaft, b);
-  ASSERT_EQ(st.punctures.size(), 1u);
+TEST_F(PiercedPatch, ShaftFrictionAndHold) {
   const TissuePuncture& p = st.punctures[0];
   for (double speed : {0.0, 1e-4, 1e-3, 0.1, -0.1}) {
     // Needle moving down (-y, into the tissue) at `speed`; the tissue at rest.
@@ -321,15 +331,7 @@ TEST(Piercing, ShaftFrictionAndHold) {
 // needle carries the hole over the step, whose force at the step's end is the
 // regularised law F u / sqrt(u^2 + u0^2) of the relative speed over the step, never
 // past F; read back, the needle gets the reaction and the law's slope as damping.
-TEST(Piercing, ImplicitShaftFrictionIsTheRegularisedLawAtTheStepsEnd) {
-  Patch patch;
-  patch.press(0.8);
-  const Vec3 b(0.3, 0.3, 0.4);
-  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
-  PiercingDef def;
-  def.threshold = 0.5;
-  PiercingState st = pierceAt(patch, def, shaft, b);
-  ASSERT_EQ(st.punctures.size(), 1u);
+TEST_F(PiercedPatch, ImplicitShaftFrictionIsTheRegularisedLawAtTheStepsEnd) {
   const TissuePuncture& p = st.punctures[0];
   const double dt = 1e-3, speed = 3e-3, u0 = def.friction_speed;
   const ShaftView needle = view(shaft, Vec3(0, -speed, 0));  // down the shaft (tail to tip is -y)
@@ -422,15 +424,7 @@ TEST(Piercing, ImplicitShaftFrictionDragsTheHoleWithoutAPeriodTwoCycle) {
 
 // A stuck needle (carried by its holes) drags nothing along its shaft: the holds
 // stay, the friction goes, whatever its velocity.
-TEST(Piercing, AStuckNeedleHasHoldsButNoShaftFriction) {
-  Patch patch;
-  patch.press(0.8);
-  const Vec3 b(0.3, 0.3, 0.4);
-  const std::vector<Vec3> shaft = verticalShaft(patch.point(b));
-  PiercingDef def;
-  def.threshold = 0.5;
-  PiercingState st = pierceAt(patch, def, shaft, b);
-  ASSERT_EQ(st.punctures.size(), 1u);
+TEST_F(PiercedPatch, AStuckNeedleHasHoldsButNoShaftFriction) {
   ShaftView needle = view(shaft, Vec3(0, -0.1, 0));
   needle.stuck = true;
   Points3 f = Points3::Zero(3, patch.model.nodeCount());
