@@ -148,6 +148,7 @@ TissueProximity::TissueProximity(std::span<const Triangle> triangles, const Poin
 void TissueProximity::findFeatureEdges(const Points3* rest_W) {
   feature_edges_.clear();
   boundary_edge_.clear();
+  rim_triangle_.clear();
   // (lower node, higher node, triangle) for every triangle edge, grouped by edge.
   std::vector<std::array<int, 3>> edges;
   edges.reserve(3 * triangles_.size());
@@ -173,6 +174,7 @@ void TissueProximity::findFeatureEdges(const Points3* rest_W) {
     if (feature) {
       feature_edges_.push_back({edges[i][0], edges[i][1]});
       boundary_edge_.push_back(j - i == 1);
+      rim_triangle_.push_back(j - i == 1 ? edges[i][2] : -1);
     }
     i = j;
   }
@@ -397,6 +399,7 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
     box.push_back(b);
   }
   constexpr double kInterior = 1e-9;
+  constexpr double kCos45 = 0.7071067811865476;
   for (std::size_t i = 0; i < near.size(); ++i) {
     for (std::size_t j = i + 1; j < near.size(); ++j) {
       int ea = near[i], eb = near[j];
@@ -407,6 +410,11 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
       const std::array<int, 2>& nb = feature_edges_[eb];
       const SegmentSegmentResult r = closestEdgePoints(p_WV.col(na[0]), p_WV.col(na[1]), p_WV.col(nb[0]), p_WV.col(nb[1]));
       if (!(r.s > kInterior && r.s < 1.0 - kInterior && r.t > kInterior && r.t < 1.0 - kInterior)) continue;
+      // Open rims within 45 degrees of parallel meet face to face (findRims).
+      if (def_.rim_thickness > 0.0 && boundary_edge_[ea] && boundary_edge_[eb]) {
+        const Vec3 da = p_WV.col(na[1]) - p_WV.col(na[0]), db = p_WV.col(nb[1]) - p_WV.col(nb[0]);
+        if (std::abs(da.dot(db)) > kCos45 * da.norm() * db.norm()) continue;
+      }
       const Vec3 d = r.p_W2 - r.p_W1;
       const double contact_reach = 0.5 * def_.rim_thickness * (boundary_edge_[ea] + boundary_edge_[eb]);
       auto it = std::lower_bound(previous.begin(), previous.end(), std::pair{ea, eb},
@@ -444,6 +452,100 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
   std::sort(out.begin(), out.end(), [](const TissueEdgeContact& x, const TissueEdgeContact& y) {
     return x.edge_a != y.edge_a ? x.edge_a < y.edge_a : x.edge_b < y.edge_b;
   });
+}
+
+void TissueProximity::findRims(const Points3& p_WV, std::span<const TissueRimContact> previous,
+                               std::vector<TissueRimContact>& out) {
+  const int n = static_cast<int>(component_.size());
+  checkPositions(p_WV, n);
+  out.clear();
+  const double t = def_.rim_thickness;
+  if (!def_.edge_contact || !(t > 0.0) || component_count_ < 2) return;
+  const double reach = std::max(def_.margin, def_.max_depth) + t;
+  const std::vector<Aabb> part = partBoxes(p_WV, component_, component_count_);
+  // The rim edges within reach of another part, with their faces now: the wall's
+  // normal n_w and the face normal n_f (in the wall, across the edge, out of the mesh).
+  struct Face {
+    int edge;
+    Vec3 b0, b1, n_w, n_f;
+    Aabb box;
+  };
+  thread_local std::vector<Face> faces;
+  faces.clear();
+  for (std::size_t e = 0; e < feature_edges_.size(); ++e) {
+    if (rim_triangle_[e] < 0) continue;
+    const Vec3 b0 = p_WV.col(feature_edges_[e][0]), b1 = p_WV.col(feature_edges_[e][1]);
+    const Aabb box{b0.cwiseMin(b1), b0.cwiseMax(b1)};
+    const int c = component_[feature_edges_[e][0]];
+    bool any = false;
+    for (int k = 0; k < component_count_ && !any; ++k) any = k != c && box.overlaps(part[k].inflated(reach));
+    if (!any) continue;
+    const Triangle& tri = triangles_[rim_triangle_[e]];
+    const TriangleGeom g = geomOf(tri, p_WV);
+    if (degenerate(g)) continue;  // no wall normal: no face
+    const Vec3 n_w = triangleNormal(g);
+    const Vec3 edge = b1 - b0;
+    const int apex = tri[0] + tri[1] + tri[2] - feature_edges_[e][0] - feature_edges_[e][1];
+    Vec3 n_f = edge.cross(n_w).normalized();
+    if (n_f.dot(b0 - p_WV.col(apex)) < 0.0) n_f = -n_f;
+    faces.push_back({static_cast<int>(e), b0, b1, n_w, n_f, box.inflated(reach)});
+  }
+  if (faces.empty()) return;
+  // Each rim vertex's own outward direction: the sum of its rim faces' normals.
+  thread_local std::vector<std::pair<int, Vec3>> rim_vertices;
+  rim_vertices.clear();
+  for (const Face& f : faces)
+    for (int node : feature_edges_[f.edge]) rim_vertices.emplace_back(node, f.n_f);
+  std::sort(rim_vertices.begin(), rim_vertices.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  constexpr double kHoldCos = 0.906;  // cos 25 degrees
+  for (std::size_t i = 0; i < rim_vertices.size();) {
+    const int v = rim_vertices[i].first;
+    Vec3 outward = Vec3::Zero();
+    for (; i < rim_vertices.size() && rim_vertices[i].first == v; ++i) outward += rim_vertices[i].second;
+    const Vec3 p = p_WV.col(v);
+    const int cv = component_[v];
+    // The nearest taking face per other part.
+    const std::size_t first = out.size();
+    for (const Face& f : faces) {
+      const int cf = component_[feature_edges_[f.edge][0]];
+      if (cf == cv || !f.box.overlaps(Aabb{p, p}) || !(outward.dot(f.n_f) < 0.0)) continue;
+      const Vec3 edge = f.b1 - f.b0;
+      const double s = std::clamp(edge.dot(p - f.b0) / edge.squaredNorm(), 0.0, 1.0);
+      const Vec3 q = f.b0 + s * edge;
+      const Vec3 d = p - q;
+      const double lateral = f.n_w.dot(d);
+      if (!(std::abs(lateral) <= t)) continue;
+      auto it = std::lower_bound(previous.begin(), previous.end(), std::pair{v, cf},
+                                 [](const TissueRimContact& c, const std::pair<int, int>& key) {
+                                   return c.vertex != key.first ? c.vertex < key.first : c.edge_component < key.second;
+                                 });
+      const bool seen = it != previous.end() && it->vertex == v && it->edge_component == cf;
+      const Vec3 normal = seen && it->normal_W.dot(f.n_f) > kHoldCos ? it->normal_W : f.n_f;
+      const double ahead = normal.dot(d);
+      // A new pair starts in front of the face only, so its side is known.
+      if (!(ahead < def_.margin) || !(ahead > (seen ? -def_.max_depth : 0.0))) continue;
+      TissueRimContact c;
+      c.vertex = v;
+      c.edge = f.edge;
+      c.nodes = feature_edges_[f.edge];
+      c.vertex_component = cv;
+      c.edge_component = cf;
+      c.s = s;
+      c.point_W = q;
+      c.normal_W = normal;
+      c.depth = -ahead;
+      c.lateral = lateral;
+      // One per part: the nearest (ties to the lower edge; faces are in edge order).
+      auto same = std::find_if(out.begin() + first, out.end(), [&](const TissueRimContact& o) { return o.edge_component == cf; });
+      if (same == out.end()) {
+        out.push_back(c);
+      } else if (d.squaredNorm() < (p - same->point_W).squaredNorm()) {
+        *same = c;
+      }
+    }
+    std::sort(out.begin() + first, out.end(),
+              [](const TissueRimContact& a, const TissueRimContact& b) { return a.edge_component < b.edge_component; });
+  }
 }
 
 void findTissueContactsBruteForce(std::span<const Triangle> triangles, const Points3& p_WV, const TissueProximityDef& def,

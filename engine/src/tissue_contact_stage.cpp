@@ -21,12 +21,15 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     topology_version_ = w.topology_version;
     previous_.clear();
     previous_edges_.clear();
+    previous_rims_.clear();
     held_normal_.clear();
   }
   finder_->find(w.state.x, previous_, contacts_);
   previous_ = contacts_;
   finder_->findEdges(w.state.x, previous_edges_, edge_contacts_);
   previous_edges_ = edge_contacts_;
+  finder_->findRims(w.state.x, previous_rims_, rim_contacts_);
+  previous_rims_ = rim_contacts_;
 
   (void)dt;
   first_spring_ = w.contact_springs.size();
@@ -78,15 +81,33 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     w.contact_springs.push_back(spring);
     edge_pushing_.push_back(static_cast<int>(k));
   }
+  // A rim vertex against another part's cut face: gap n . (p_e(x) - x_V) = the
+  // depth at the start of the step, the vertex pushed along +n, the edge along -n.
+  rim_pushing_.clear();
+  for (std::size_t k = 0; k < rim_contacts_.size(); ++k) {
+    const collision::TissueRimContact& c = rim_contacts_[k];
+    if (!(c.depth > 0.0)) continue;
+    tissue::ContactSpring spring;
+    spring.nodes = {c.nodes[0], c.nodes[1], c.vertex, -1};
+    spring.weights = {1.0 - c.s, c.s, -1.0, 0.0};
+    spring.normal_W = c.normal_W;
+    spring.offset = 0.0;
+    spring.stiffness = def_.stiffness;
+    w.contact_springs.push_back(spring);
+    rim_pushing_.push_back(static_cast<int>(k));
+  }
   out_.contacts = static_cast<int>(contacts_.size());
   out_.pushing = static_cast<int>(pushing_.size());
   out_.edge_contacts = static_cast<int>(edge_contacts_.size());
   out_.edge_pushing = static_cast<int>(edge_pushing_.size());
+  out_.rim_contacts = static_cast<int>(rim_contacts_.size());
+  out_.rim_pushing = static_cast<int>(rim_pushing_.size());
   out_.us = microsecondsSince(t0);
 }
 
 void TissueContactStage::finish(World::Impl& w, bool stable) {
   out_.edge_normal_force = 0.0;
+  out_.rim_normal_force = 0.0;
   out_.on_vertices_W.setZero();
   out_.on_triangles_W.setZero();
   out_.normal_force = 0.0;
@@ -116,6 +137,20 @@ void TissueContactStage::finish(World::Impl& w, bool stable) {
       out_.on_triangles_W += f_a;
       out_.normal_force += f_b.norm();
       out_.edge_normal_force += f_b.norm();
+      out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
+    }
+    // Rim pairs: the vertex's side with the vertices, the face's edge with the triangles.
+    const std::size_t first_rim = first_spring_ + pushing_.size() + edge_pushing_.size();
+    for (std::size_t p = 0; p < rim_pushing_.size(); ++p) {
+      const tissue::ContactSpring& sp = w.contact_springs[first_rim + p];
+      const double magnitude = sp.force(w.state.x);
+      const Vec3 f_vertex = magnitude * sp.normal_W;  // -(k g w_V) n with w_V = -1
+      Vec3 f_edge = Vec3::Zero();
+      for (int j = 0; j < 2; ++j) f_edge -= (magnitude * sp.weights[j]) * sp.normal_W;
+      out_.on_vertices_W += f_vertex;
+      out_.on_triangles_W += f_edge;
+      out_.normal_force += f_vertex.norm();
+      out_.rim_normal_force += f_vertex.norm();
       out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
     }
   }

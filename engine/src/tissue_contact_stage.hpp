@@ -54,6 +54,8 @@ class TissueContactStage {
   std::vector<int> pushing_;   // index into contacts_ of each spring
   std::vector<collision::TissueEdgeContact> edge_contacts_, previous_edges_;
   std::vector<int> edge_pushing_;  // index into edge_contacts_ of each edge spring (after the vertex ones)
+  std::vector<collision::TissueRimContact> rim_contacts_, previous_rims_;
+  std::vector<int> rim_pushing_;   // index into rim_contacts_ of each rim spring (after the edge ones)
   // The normals the pushing springs had last step, one per (vertex, part),
   // sorted: kept while the pair persists (see add()). As many as pushed, not
   // one per vertex, so the stage's cost stays with its contacts.

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <optional>
 #include <random>
 
@@ -461,6 +462,138 @@ TEST(TissueEdgeContact, FeatureEdgesAreBoundariesAndSharpFolds) {
   const Surface box = boxSurface(Vec3::Zero(), Vec3(1e-3, 1e-3, 1e-3), 1);
   const TissueProximity cube(box.triangles, box.x, {});
   EXPECT_EQ(cube.featureEdges().size(), 12u);
+}
+
+// Two open tubes on the z axis, rims facing: part A from z = -L to 0, part B from
+// z = gap to gap + L, shifted by `offset` across the axis; 12 vertices a ring,
+// triangles counter-clockwise seen from outside. Vertex i of A's rim (z = 0) is
+// index 12 + i, of B's rim (z = gap) index 24 + i.
+Surface facingTubes(double gap, const Vec3& offset = Vec3::Zero()) {
+  constexpr int kAround = 12;
+  constexpr double kRadius = 1.5e-3, kLength = 2e-3;
+  Surface s;
+  s.x.resize(3, 4 * kAround);
+  const double z[4] = {-kLength, 0.0, gap, gap + kLength};
+  for (int ring = 0; ring < 4; ++ring)
+    for (int i = 0; i < kAround; ++i) {
+      const double a = 2.0 * 3.14159265358979323846 * i / kAround;
+      s.x.col(ring * kAround + i) =
+          Vec3(kRadius * std::cos(a), kRadius * std::sin(a), z[ring]) + (ring >= 2 ? offset : Vec3::Zero());
+    }
+  for (int ring : {0, 2})
+    for (int i = 0; i < kAround; ++i) {
+      const int j = (i + 1) % kAround;
+      const int a0 = ring * kAround + i, a1 = ring * kAround + j, b0 = a0 + kAround, b1 = a1 + kAround;
+      s.triangles.push_back({a0, a1, b1});
+      s.triangles.push_back({a0, b1, b0});
+    }
+  return s;
+}
+
+TissueProximityDef thickRims() {
+  TissueProximityDef def;
+  def.rim_thickness = 0.5e-3;
+  return def;
+}
+
+// Rims end to end, 0.05 mm apart: every rim vertex is against the other part's face,
+// pushed along the axis (A's toward -z, B's toward +z), at the closest point of the
+// nearest rim edge (the facing vertex itself here), depth minus the gap.
+TEST(TissueRimContact, OpenRimsMeetFaceToFaceAlongTheAxis) {
+  const double gap = 0.05e-3;
+  const Surface s = facingTubes(gap);
+  TissueProximity finder(s.triangles, s.x, thickRims());
+  std::vector<TissueRimContact> out;
+  finder.findRims(s.x, {}, out);
+  ASSERT_EQ(out.size(), 24u);
+  for (int k = 0; k < 24; ++k) {
+    const TissueRimContact& c = out[k];
+    const bool on_a = k < 12;
+    EXPECT_EQ(c.vertex, (on_a ? 12 : 24) + k % 12);
+    EXPECT_EQ(c.vertex_component, on_a ? 0 : 1);
+    EXPECT_EQ(c.edge_component, on_a ? 1 : 0);
+    EXPECT_NEAR((c.normal_W - Vec3(0, 0, on_a ? -1.0 : 1.0)).norm(), 0.0, 1e-12);
+    EXPECT_NEAR(c.depth, -gap, kLength);
+    EXPECT_NEAR(c.lateral, 0.0, kLength);
+    const int facing = (on_a ? 24 : 12) + k % 12;
+    EXPECT_NEAR((c.point_W - s.x.col(facing)).norm(), 0.0, kLength);
+    EXPECT_EQ(c.nodes[c.s < 0.5 ? 0 : 1], facing);
+  }
+  // The rims' parallel edge pairs are left to the faces.
+  std::vector<TissueEdgeContact> edges;
+  finder.findEdges(s.x, {}, edges);
+  EXPECT_TRUE(edges.empty());
+  // Thin rims (no thickness) have no faces: the edge pairs see them instead.
+  TissueProximity thin(s.triangles, s.x, {});
+  thin.findRims(s.x, {}, out);
+  EXPECT_TRUE(out.empty());
+  thin.findEdges(s.x, {}, edges);
+  EXPECT_FALSE(edges.empty());
+  // Beyond the margin (0.1 mm): nothing.
+  finder.findRims(facingTubes(0.11e-3).x, {}, out);
+  EXPECT_TRUE(out.empty());
+}
+
+// Offset across the axis by less than the wall's thickness the faces still meet, and
+// the normal is still the face's (along the axis), not the direction between the
+// rims, so the ends press end to end instead of sliding one inside the other. Past
+// the thickness, the vertices off the other rim's wall are not taken.
+TEST(TissueRimContact, RimsOffsetAcrossTheAxisPushEndToEnd) {
+  const double gap = 0.05e-3;
+  const Surface s = facingTubes(gap, Vec3(0.3e-3, 0, 0));
+  TissueProximity finder(s.triangles, s.x, thickRims());
+  std::vector<TissueRimContact> out;
+  finder.findRims(s.x, {}, out);
+  ASSERT_EQ(out.size(), 24u);
+  for (const TissueRimContact& c : out) {
+    EXPECT_NEAR(std::abs(c.normal_W.z()), 1.0, 1e-12);
+    EXPECT_NEAR(c.depth, -gap, kLength);
+    EXPECT_LE(std::abs(c.lateral), 0.3e-3 + kLength);
+  }
+  // A's vertex 12 (at +x) sits about 0.3 mm inside B's wall there (B's nearest
+  // edge turns 15 degrees from the axis of the shift: -0.29 mm across it).
+  EXPECT_EQ(out[0].vertex, 12);
+  EXPECT_LT(out[0].lateral, -0.25e-3);
+  EXPECT_GT(out[0].lateral, -0.3e-3);
+  const Surface far = facingTubes(gap, Vec3(0.6e-3, 0, 0));
+  finder.findRims(far.x, {}, out);
+  EXPECT_FALSE(out.empty());
+  EXPECT_LT(out.size(), 24u);
+  for (const TissueRimContact& c : out) {
+    EXPECT_NE(c.vertex, 12);  // 0.6 mm off B's wall
+    EXPECT_LE(std::abs(c.lateral), 0.5e-3);
+  }
+}
+
+// Pushed past the face: a pair seen before keeps its normal and reports the depth, up
+// to max_depth; a pair seen first behind the face does not start.
+TEST(TissueRimContact, PastTheFaceOnlyAKnownPairIsReported) {
+  TissueProximity finder(facingTubes(0.05e-3).triangles, facingTubes(0.05e-3).x, thickRims());
+  std::vector<TissueRimContact> before, out;
+  finder.findRims(facingTubes(0.05e-3).x, {}, before);
+  ASSERT_EQ(before.size(), 24u);
+  const Surface through = facingTubes(-0.08e-3);
+  finder.findRims(through.x, before, out);
+  ASSERT_EQ(out.size(), 24u);
+  for (const TissueRimContact& c : out) {
+    EXPECT_NEAR(c.depth, 0.08e-3, kLength);
+    EXPECT_NEAR(std::abs(c.normal_W.z()), 1.0, 1e-12);
+  }
+  EXPECT_NEAR((out[0].normal_W + Vec3::UnitZ()).norm(), 0.0, 1e-12);  // A still pushed toward -z
+  finder.findRims(through.x, {}, out);
+  EXPECT_TRUE(out.empty());
+  finder.findRims(facingTubes(-0.31e-3).x, before, out);
+  EXPECT_TRUE(out.empty());  // beyond max_depth (0.3 mm): through the wall
+  // Turned off with the edge pairs.
+  TissueProximityDef off = thickRims();
+  off.edge_contact = false;
+  TissueProximity none(facingTubes(0.05e-3).triangles, facingTubes(0.05e-3).x, off);
+  none.findRims(facingTubes(0.05e-3).x, {}, out);
+  EXPECT_TRUE(out.empty());
+  std::vector<TissueRimContact> rims;
+  Points3 bad = through.x;
+  bad(0, 3) = NAN;
+  EXPECT_THROW(finder.findRims(bad, {}, rims), InputError);
 }
 
 }  // namespace

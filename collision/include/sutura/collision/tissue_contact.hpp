@@ -45,10 +45,14 @@ struct TissueProximityDef {
   bool edge_contact = true;
   double feature_angle = 0.7853981633974483;  // 45 degrees
   // m. The wall's thickness at an open rim (a boundary edge): there the one-layer
-  // surface ends in a face of this width, so a boundary edge meets another edge
-  // when their centre lines come within half of it each (a sharp edge of a closed
-  // surface, whose faces already bound it, has none). Rims radially offset by less
-  // than this then meet instead of passing one inside the other.
+  // surface ends in a cut face, a strip this wide across the wall. With it > 0,
+  // open rims meet face to face (findRims: each rim vertex against the other
+  // part's rim faces, pushed along the face's normal while it lies within the
+  // wall's thickness of the face's centre line), so rims radially offset by less
+  // than this press end to end instead of passing one inside the other; and a
+  // boundary edge crossing another edge at more than 45 degrees meets it when
+  // their centre lines come within half of it each (findEdges; a sharp edge of a
+  // closed surface, whose faces already bound it, has none).
   double rim_thickness = 0.0;
 };
 // @throws InputError("TissueProximityDef::<field>", ...) for a non-finite or
@@ -95,6 +99,35 @@ struct TissueEdgeContact {
   friend bool operator==(const TissueEdgeContact&, const TissueEdgeContact&) = default;
 };
 
+// One rim vertex (on a boundary edge) against the cut face of another part's open
+// rim: the strip of width rim_thickness across the wall at a boundary edge e =
+// (b0, b1), centred on the edge, with the face normal n_f = the direction in the
+// wall's plane, perpendicular to e, pointing out of the mesh (away from the edge's
+// triangle). With q = b0 + s (b1 - b0) the closest point of the edge to the vertex
+// p and d = p - q:
+//   lateral = n_w . d   (n_w the edge triangle's normal: across the wall)
+//   depth   = -normal_W . d   (> 0 the vertex is past the face's plane)
+// The pair is reported while |lateral| <= rim_thickness (the two strips' half
+// widths), the faces oppose (the vertex's own rim faces outward against this one)
+// and -max_depth < -depth < margin; a pair seen for the first time must be in front
+// of the face, within the margin. normal_W is the face's normal, kept from
+// `previous` while within 25 degrees of the present one (like a vertex contact's
+// normal, so a tilt is not fed back a step late). The response pushes the vertex
+// along +normal_W and the edge's nodes (weights 1 - s, s) along -normal_W.
+struct TissueRimContact {
+  int vertex = -1;
+  int edge = -1;                 // index into TissueProximity::featureEdges()
+  std::array<int, 2> nodes{-1, -1};
+  int vertex_component = -1, edge_component = -1;
+  double s = 0.0;                // along the edge from nodes[0], in [0, 1]
+  Vec3 point_W = Vec3::Zero();   // m, the closest point q on the edge
+  Vec3 normal_W = Vec3::UnitZ(); // unit, the face's outward normal
+  double depth = 0.0;            // m; > 0 penetrating
+  double lateral = 0.0;          // m, across the wall (n_w . d)
+
+  friend bool operator==(const TissueRimContact&, const TissueRimContact&) = default;
+};
+
 struct TissueContactStats {
   int candidate_pairs = 0;     // (vertex, triangle) pairs the grid passed to the kernel
   int degenerate_skipped = 0;  // triangles of (near) zero area left out this query
@@ -136,6 +169,14 @@ class TissueProximity {
   // edges). Output sorted by (edge_a, edge_b).
   // @throws InputError on a non-finite position or a wrong column count.
   void findEdges(const Points3& p_WV, std::span<const TissueEdgeContact> previous, std::vector<TissueEdgeContact>& out);
+  // Rim vertices against other parts' rim faces (none unless def.edge_contact and
+  // rim_thickness > 0, or with fewer than two parts): at most one contact per
+  // vertex and other part, the nearest rim edge of that part that takes the
+  // vertex (ties to the lower edge). Parts out of each other's reach cost their
+  // boxes alone; within reach, brute force over the rims (tens of vertices).
+  // Output sorted by (vertex, edge_component).
+  // @throws InputError on a non-finite position or a wrong column count.
+  void findRims(const Points3& p_WV, std::span<const TissueRimContact> previous, std::vector<TissueRimContact>& out);
   // The feature edges (node pairs, lower node first), in order of their nodes.
   const std::vector<std::array<int, 2>>& featureEdges() const { return feature_edges_; }
 
@@ -153,6 +194,7 @@ class TissueProximity {
   std::vector<int> adjacency_begin_, adjacency_;  // vertex graph (CSR), for the ring exclusion
   std::vector<std::array<int, 2>> feature_edges_;
   std::vector<std::uint8_t> boundary_edge_;  // per feature edge: on one triangle only
+  std::vector<int> rim_triangle_;            // per feature edge: its triangle if a boundary edge, else -1
   void findFeatureEdges(const Points3* rest_W);
   // Grid scratch: (cell key, triangle) sorted by key.
   std::vector<std::pair<std::uint64_t, int>> cells_;

@@ -121,13 +121,19 @@ struct TissueContactReadout {
   // within the margin, and of those the penetrating ones (a spring each).
   int edge_contacts = 0;
   int edge_pushing = 0;
+  // Rim vertices against another part's open-rim cut face (collision::TissueRimContact),
+  // within the margin, and of those the penetrating ones (a spring each).
+  int rim_contacts = 0;
+  int rim_pushing = 0;
   double max_depth = 0.0;    // m, deepest penetration at the end of the step, over the pushing pairs
-  // N: sums of the forces on the contact vertices (and on the edge pairs' b edges),
-  // and on the contact triangles' nodes (and the a edges): equal and opposite.
+  // N: sums of the forces on the contact vertices (and on the edge pairs' b edges,
+  // the rim pairs' vertices), and on the contact triangles' nodes (and the a edges,
+  // the rim faces' edges): equal and opposite.
   Vec3 on_vertices_W = Vec3::Zero();
   Vec3 on_triangles_W = Vec3::Zero();
   double normal_force = 0.0;           // N, sum of |force| on the vertices and b edges
   double edge_normal_force = 0.0;      // N, the edge pairs' share of it
+  double rim_normal_force = 0.0;       // N, the rim pairs' share of it
   double us = 0.0;                     // microseconds of the detection this step
 };
 
