@@ -190,9 +190,49 @@ void SutureStage::load(World::Impl& w, double dt) {
       for (int k = 0; k < 3; ++k) w.state.f_ext.col(hole.nodes[k]) += hole.weights[k] * load;
       out_.thread_on_tissue_W += load;
     }
+    if (implicit) addSpanTurning(w);
     out_.thread_on_needle_W = suture::feedbackForce(thread_);
   }
   if (w.localized) w.localized->externalForces() = w.state.f_ext;
+}
+
+void SutureStage::addSpanTurning(World::Impl& w) {
+  // A taut span pulls its holes with T along its chord, taken at the step's start.
+  // Moved across the chord by dx, a hole sees that pull turn by dx / L: a lateral
+  // stiffness T / L (the string's geometric stiffness), which the lagged direction
+  // leaves out of the solve. Just after the needle's tail leaves a hole, L is a
+  // fraction of a millimetre, T / L passes 1 kN/m, and an open rim's light nodes
+  // swung across the chord with period 2 (1.2 mm a step on the transected
+  // stitch). Two springs across the chord per hole end put that stiffness in the
+  // solve; each is anchored where the hole is now, so it adds no force at the
+  // step's start, only the turn of the pull within the step. The other end is
+  // held where it is (the needle's tail is kinematic over the step; another hole's
+  // own springs carry its share), so the turn is one-sided by O(dx) per step.
+  const suture::TensionSolution& t = thread_.tension;
+  const std::size_t m = thread_.punctures.size();
+  if (t.tension.size() != m) return;
+  auto node = [&](std::size_t c) { return c == 0 ? input_.needle_point_W : input_.puncture_points_W[c - 1]; };
+  for (std::size_t k = 0; k < m; ++k) {
+    if (!(t.tension[k] > 0.0)) continue;
+    const Vec3 chord = node(k + 1) - node(k);
+    const double length = std::max(chord.norm(), kMinTurningLength);
+    const Vec3 e = chord.normalized();
+    Vec3 u = e.unitOrthogonal();
+    const Vec3 v = e.cross(u);
+    for (std::size_t c : {k, k + 1}) {
+      if (c == 0) continue;
+      const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[c - 1].id]];
+      for (const Vec3& n : {u, v}) {
+        tissue::ContactSpring spring;
+        spring.nodes = {hole.nodes[0], hole.nodes[1], hole.nodes[2], -1};
+        spring.weights = {hole.weights[0], hole.weights[1], hole.weights[2], 0.0};
+        spring.normal_W = n;
+        spring.offset = -n.dot(node(c));  // gap n . (p(x) - p now)
+        spring.stiffness = t.tension[k] / length;
+        w.contact_springs.push_back(spring);
+      }
+    }
+  }
 }
 
 void SutureStage::handOver(World::Impl& w) {

@@ -64,7 +64,13 @@ class SutureStage {
   std::vector<tissue::ShaftView> views_;
   std::vector<tissue::ContactSpring> holds_, friction_;  // this step's, storage kept
   std::vector<int> hold_feature_;
-  std::size_t friction_first_ = 0;             // where friction_ starts in World::Impl::contact_springs
+  void addSpanTurning(World::Impl& w);
+  // m: a span shorter than this turns as stiffly as one this long (T / L bounded
+  // while the needle's tail is still at the hole it just left).
+  static constexpr double kMinTurningLength = 0.1e-3;
+  // Where friction_ starts in World::Impl::contact_springs; the spans' turning
+  // springs (addSpanTurning) follow it, and both go after the solve.
+  std::size_t friction_first_ = 0;
   double friction_dt_ = 0.0;                   // the step friction_ was made for, s
   struct StuckPoint {
     int puncture = -1;
