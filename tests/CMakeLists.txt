@@ -33,6 +33,18 @@ if(TARGET sutura_cli)
                    --length 25e-3 --rings 26 --around 12 --at 12.5e-3 --gap 5e-3)
   set_tests_properties(Cli.TransectLeavesTwoPiecesWithOpenRims PROPERTIES LABELS apps
                        PASS_REGULAR_EXPRESSION "326 vertices, 624 triangles, 12 edges cut, 12 vertices snapped")
+  # The suture scenes' two ends (assets/transected_ends.obj) are this command's
+  # output: regenerated and compared byte for byte, so the asset cannot drift
+  # from the incision code that makes it.
+  add_test(NAME Cli.TransectMakesTheSutureScenesEnds
+           COMMAND sutura_cli transect --out ${CMAKE_CURRENT_BINARY_DIR}/cli_suture_ends.obj --radius 1.5e-3
+                   --length 20e-3 --rings 20 --around 12 --at 10e-3 --gap 5e-3)
+  set_tests_properties(Cli.TransectMakesTheSutureScenesEnds PROPERTIES LABELS apps FIXTURES_SETUP suture_ends
+                       PASS_REGULAR_EXPRESSION "258 vertices, 480 triangles, 16 edges cut, 16 vertices snapped")
+  add_test(NAME Cli.TheSutureScenesEndsAreTheTransectOutput
+           COMMAND ${CMAKE_COMMAND} -E compare_files ${CMAKE_CURRENT_BINARY_DIR}/cli_suture_ends.obj
+                   ${PROJECT_SOURCE_DIR}/assets/transected_ends.obj)
+  set_tests_properties(Cli.TheSutureScenesEndsAreTheTransectOutput PROPERTIES LABELS apps FIXTURES_REQUIRED suture_ends)
   add_test(NAME Cli.TransectOutsideTheVesselNamesTheOption
            COMMAND sutura_cli transect --out ${CMAKE_CURRENT_BINARY_DIR}/cli_bad.obj --at 0.1)
   set_tests_properties(Cli.TransectOutsideTheVesselNamesTheOption PROPERTIES LABELS apps

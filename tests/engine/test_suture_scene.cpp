@@ -1,6 +1,8 @@
 // The end-to-end suture scene (assets/scenes/suture.json, Fig 8 and Fig 9): a curved
-// needle driven about its centre pierces two vessel ends, the thread follows through
-// the four punctures, the knot seats and pulling draws the ends together.
+// needle driven about its centre pierces the two ends of a transected vessel
+// (assets/transected_ends.obj, made by `sutura transect` with the Cutting issue's
+// incision), the thread follows through the four punctures, the knot seats and
+// pulling draws the ends together until their cut rims press face to face.
 #include <sutura/engine/world.hpp>
 
 #include <gtest/gtest.h>
@@ -24,10 +26,10 @@ struct Sample {
   int punctures = 0, needle_punctures = 0, thread_punctures = 0;
   bool knot_seated = false;
   double gap = 0.0;  // m, along z between the bites on the two ends
-  double cap_gap = 0.0;  // m, along z between the centres of the facing caps
+  double rim_gap = 0.0;  // m, along z between the facing cut rims (mean of each rim's vertices)
   double travel_a = 0.0, travel_b = 0.0;  // m, the sliding clamps of ends A and B
-  int contact_pairs = 0;  // tissue-tissue pairs pushing this step
-  int edge_pairs = 0;     // of the tissue contact's edge-edge pairs (the caps' rims), pushing
+  int contact_pairs = 0;  // tissue-tissue pairs pushing this step, of every kind
+  int rim_pairs = 0;      // of those, rim vertices against the other end's cut face
   double contact_imbalance = 0.0;  // |net tissue-contact force| / its normal force
   Vec3 third_law = Vec3::Zero();  // thread on tissue + thread on needle
   double residual = 0.0;
@@ -57,7 +59,19 @@ SceneRun runScene(double duration, const std::string& path = kScene) {
   const Points3& x0 = *world.renderData().positions;
   const int a0 = nearest(x0, Vec3(0, 1.5e-3, 7e-3)), a1 = nearest(x0, Vec3(0, -1.5e-3, 7e-3));
   const int b0 = nearest(x0, Vec3(0, 1.5e-3, 18e-3)), b1 = nearest(x0, Vec3(0, -1.5e-3, 18e-3));
-  const int cap_a = nearest(x0, Vec3(0, 0, 10e-3)), cap_b = nearest(x0, Vec3(0, 0, 15e-3));
+  // The cut rims: end A's at z = 10 mm, end B's at 15 mm.
+  std::vector<int> rim_a, rim_b;
+  for (int i = 0; i < x0.cols(); ++i) {
+    if (std::abs(x0(2, i) - 10e-3) < 1e-9) rim_a.push_back(i);
+    if (std::abs(x0(2, i) - 15e-3) < 1e-9) rim_b.push_back(i);
+  }
+  EXPECT_EQ(rim_a.size(), 16u);
+  EXPECT_EQ(rim_b.size(), 16u);
+  auto mean_z = [](const Points3& x, const std::vector<int>& rim) {
+    double z = 0.0;
+    for (int i : rim) z += x(2, i);
+    return z / static_cast<double>(rim.size());
+  };
   const auto steps = static_cast<int>(std::llround(duration / scene.time_step));
   for (int k = 0; k < steps; ++k) {
     EXPECT_TRUE(world.step()) << "halted at step " << k;
@@ -73,15 +87,15 @@ SceneRun runScene(double duration, const std::string& path = kScene) {
     s.knot_seated = r.knot_seated;
     const Points3& x = *world.renderData().positions;
     s.gap = 0.5 * (x(2, b0) + x(2, b1) - x(2, a0) - x(2, a1));
-    s.cap_gap = x(2, cap_b) - x(2, cap_a);
+    s.rim_gap = mean_z(x, rim_b) - mean_z(x, rim_a);
     const std::vector<ClampReadout> clamps = world.clamps();
     if (clamps.size() == 2) {
       s.travel_a = clamps[0].travel;
       s.travel_b = clamps[1].travel;
     }
     const TissueContactReadout tc = world.tissueContact();
-    s.contact_pairs = tc.pushing;
-    s.edge_pairs = tc.edge_pushing;
+    s.contact_pairs = tc.pushing + tc.edge_pushing + tc.rim_pushing;
+    s.rim_pairs = tc.rim_pushing;
     if (tc.normal_force > 0.0) s.contact_imbalance = (tc.on_vertices_W + tc.on_triangles_W).norm() / tc.normal_force;
     s.third_law = r.thread_on_tissue_W + r.thread_on_needle_W;
     s.residual = r.tension_residual;
@@ -132,9 +146,10 @@ std::size_t seatStep(const SceneRun& run) {
 }
 
 // Fig 9's end on sliding clamps: the clamps still until the knot seats, the force
-// never falling after it, the caps closing from > 4.9 mm to touching and staying
-// pressed (not through each other: the contact's depth bound), the clamps' travel
-// closing the gap, and the pull rising against the contact.
+// never falling after it, the cut rims closing from > 4.9 mm to touching and
+// staying pressed face to face (not through each other: the contact's depth
+// bound), the clamps' travel closing the gap, and the pull rising against the
+// contact.
 void expectTheEndsClose(const SceneRun& run, const char* model) {
   const std::size_t seat = seatStep(run);
   ASSERT_LT(seat + 100, run.samples.size());
@@ -147,26 +162,25 @@ void expectTheEndsClose(const SceneRun& run, const char* model) {
   std::size_t touch = seat;
   while (touch < run.samples.size() && run.samples[touch].contact_pairs == 0) ++touch;
   ASSERT_LT(touch + 100, run.samples.size()) << "the ends never touched";
-  EXPECT_GT(run.samples[seat].cap_gap, 4.9e-3);
-  EXPECT_LT(run.samples[touch].cap_gap, 0.2e-3);
-  int edge_steps = 0;
+  EXPECT_GT(run.samples[seat].rim_gap, 4.9e-3);
+  EXPECT_LT(run.samples[touch].rim_gap, 0.2e-3);
   for (std::size_t i = touch; i < run.samples.size(); ++i) {
     EXPECT_GT(run.samples[i].contact_pairs, 0) << "t = " << run.samples[i].t;
-    EXPECT_GT(run.samples[i].cap_gap, -0.3e-3) << "t = " << run.samples[i].t;
-    // Equal and opposite, the caps' rim-to-rim edge pairs included.
+    // Face to face: the rims do not pass one inside the other.
+    EXPECT_GT(run.samples[i].rim_pairs, 0) << "t = " << run.samples[i].t;
+    EXPECT_GT(run.samples[i].rim_gap, -0.3e-3) << "t = " << run.samples[i].t;
+    // Equal and opposite, every kind of pair included.
     EXPECT_LT(run.samples[i].contact_imbalance, 1e-12) << "t = " << run.samples[i].t;
-    edge_steps += run.samples[i].edge_pairs > 0;
   }
-  EXPECT_GT(edge_steps, 0) << "the caps' rims never pushed edge to edge";
   const Sample& last = run.samples.back();
-  std::printf("%s: knot seated at %.3f s, caps touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n", model,
+  std::printf("%s: knot seated at %.3f s, rims touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n", model,
               run.samples[seat].t, run.samples[touch].t, 1e3 * (last.travel_a - last.travel_b), last.feedback);
   EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);
   EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.1);
 }
 
-// Four punctures (in and out of each closed end), each pierced once, each handed to the
-// thread once the tail passed it, and the knot seated.
+// Four punctures (in and out through each end's wall), each pierced once, each handed
+// to the thread once the tail passed it, and the knot seated.
 TEST(SutureScene, PiercesFourTimesHandsEachToTheThreadAndSeatsTheKnot) {
   const SceneRun& run = fullRun();
   EXPECT_EQ(count(run, EventKind::kPiercing), 4);
@@ -230,12 +244,13 @@ TEST(SutureScene, SlidingPlateauAtTheSlidingThreshold) {
 
 // Fig 9, the end: the ends ride sliding clamps held by friction (0.25 N) that the
 // stitch's forces never overcome; once the knot is seated the pull draws end B along
-// its clamp until its cap touches A's (tissue-tissue contact), and the force rises
-// monotonically all the way, then keeps rising against the contact.
+// its clamp until its cut rim meets A's (tissue-tissue contact, rim face to rim face),
+// and the force rises monotonically all the way, then keeps rising against the
+// contact.
 TEST(SutureScene, FinalRiseIsMonotoneAsTheEndsCloseUntilTheyTouch) {
   const SceneRun& run = fullRun();
   expectTheEndsClose(run, "surface");
-  // The bites on the two ends closed with the caps.
+  // The bites on the two ends closed with the rims.
   EXPECT_LT(run.samples.back().gap, run.samples[seatStep(run)].gap - 4.5e-3);
 }
 
@@ -260,7 +275,9 @@ TEST(SutureScene, KnotNeverPassesAPuncture) {
 
 // No period-2 cycle anywhere in the stitch (World's period_two watch): with the
 // hole friction explicit, the holes were thrown about by ~25 um every step for
-// 40-90 ms each time the shaft slid through an end (four events).
+// 40-90 ms each time the shaft slid through an end (four events); with the first
+// span's pull turning a step late, end B's free rim swung across the chord by
+// 1.2 mm a step for 37 ms once the needle's tail left its last hole.
 TEST(SutureScene, TheHolesDoNotChatterWhileTheShaftSlides) {
   const SceneRun& run = fullRun();
   EXPECT_EQ(count(run, EventKind::kPeriodTwo), 0);
@@ -287,10 +304,9 @@ TEST(SutureScene, OnTheLRBodyWithRegionsAtThePuncturesTheStitchIsTheSame) {
 // regions at the needle's contacts and the punctures, the centerline calibrated
 // when the world is built (on one end alone, as a cantilever), the ends on
 // sliding clamps. Four piercings within one step of the threshold, the clamps
-// still until the knot seats, then end B slides, the caps touch and stay
-// pressed, and the force never falls, to 4.8 s as on the surface model. (Just
-// after, at 4.85 s and about 0.54 N, the hybrid's caps slip sideways past each
-// other, docs/suture.md; 0.46 N before the rims' edge-edge contact.)
+// still until the knot seats, then end B slides, the rims meet and stay
+// pressed face to face, and the force never falls, to 4.8 s as on the surface
+// model.
 TEST(SutureScene, OnTheHybridBodyTheWholeStitchClosesTheEnds) {
   const std::string path = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/suture_hybrid.json";
   const SceneRun run = runScene(loadSceneFile(path).duration, path);

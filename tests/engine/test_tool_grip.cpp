@@ -106,13 +106,15 @@ TEST(ToolGrip, NeedleReleasedInTheTissueIsCarriedByItsHolesAndTheStitchCompletes
   EXPECT_EQ(count(events, EventKind::kKnotSeated), 1);
 }
 
-// Released at 2.0 s, out of the tissue with the thread taut through end A's holes
-// and the pull at 0.15 N: nobody pulls any more, so the thread carries no tension,
+// Released at 2.0 s, its tail leaving end B's last hole (the next step) with the
+// thread taut through the holes and the pull at 0.15 N: nobody pulls any more, so the thread carries no tension,
 // and it holds the needle back within its reach (the needle is brought back along
-// the span each step it falls beyond). The wall the pull loaded springs back (up to
-// 0.25 mm a step) and the needle with it, 0.18 mm in its largest step; as a free
-// body under the last pull it was flung about at up to 13 mm a step. Regrasped at
-// 2.2 s, the pull builds again from zero and the stitch completes.
+// the span each step it falls beyond). The wall the pull loaded springs back and the
+// let-go needle falls onto end B's free wall and bounces on it: 0.53 mm in its
+// largest step on the transected ends (0.18 mm on the capped ends the scene had
+// before, whose caps held the wall round); as a free body under the last pull it was
+// flung about at up to 13 mm a step. Regrasped at 2.2 s, the pull builds again from
+// zero and the stitch completes.
 TEST(ToolGrip, NeedleReleasedOnATautThreadIsHeldByItAndNotPulled) {
   SceneDef scene = loadSceneFile(kScene);
   scene.tools[0].grip = {{2.0, false}, {2.2, true}};
@@ -137,7 +139,7 @@ TEST(ToolGrip, NeedleReleasedOnATautThreadIsHeldByItAndNotPulled) {
     for (Event& e : world.takeEvents()) events.push_back(std::move(e));
   }
   EXPECT_GT(tension_before, 0.1);
-  EXPECT_LT(worst, 0.3e-3);
+  EXPECT_LT(worst, 0.6e-3);
   EXPECT_EQ(count(events, EventKind::kInstability), 0);
   EXPECT_EQ(count(events, EventKind::kPiercing), 4);
   EXPECT_EQ(count(events, EventKind::kKnotSeated), 1);
