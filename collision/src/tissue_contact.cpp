@@ -224,14 +224,13 @@ void offer(std::vector<Candidate>& best, int triangle, int component, const Poin
 }
 
 // Each part's (connected component's) bounding box at p_WV.
-std::vector<Aabb> partBoxes(const Points3& p_WV, const std::vector<int>& component, int count) {
-  std::vector<Aabb> part(count, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
+void partBoxes(const Points3& p_WV, const std::vector<int>& component, int count, std::vector<Aabb>& part) {
+  part.assign(count, Aabb{Vec3::Constant(INFINITY), Vec3::Constant(-INFINITY)});
   for (int v = 0; v < static_cast<int>(component.size()); ++v) {
     Aabb& b = part[component[v]];
     b.lo = b.lo.cwiseMin(p_WV.col(v));
     b.hi = b.hi.cwiseMax(p_WV.col(v));
   }
-  return part;
 }
 
 TriangleGeom geomOf(const Triangle& t, const Points3& p_WV) { return {p_WV.col(t[0]), p_WV.col(t[1]), p_WV.col(t[2])}; }
@@ -249,8 +248,49 @@ void emit(int vertex, int vertex_component, std::vector<Candidate>& best, const 
 
 void TissueProximity::find(const Points3& p_WV, std::span<const TissueContact> previous, std::vector<TissueContact>& out,
                            TissueContactStats* stats) {
+  checkPositions(p_WV, static_cast<int>(component_.size()));
+  partBoxes(p_WV, component_, component_count_, part_);
+  findVertices(p_WV, previous, out, stats);
+}
+
+void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeContact> previous,
+                                std::vector<TissueEdgeContact>& out) {
+  checkPositions(p_WV, static_cast<int>(component_.size()));
+  partBoxes(p_WV, component_, component_count_, part_);
+  findEdgePairs(p_WV, previous, out);
+}
+
+void TissueProximity::findRims(const Points3& p_WV, std::span<const TissueRimContact> previous,
+                               std::vector<TissueRimContact>& out) {
+  checkPositions(p_WV, static_cast<int>(component_.size()));
+  partBoxes(p_WV, component_, component_count_, part_);
+  findRimPairs(p_WV, previous, out);
+}
+
+void TissueProximity::findAll(const Points3& p_WV, const TissueContactSet& previous, TissueContactSet& out,
+                              TissueContactStats* stats) {
+  checkPositions(p_WV, static_cast<int>(component_.size()));
+  partBoxes(p_WV, component_, component_count_, part_);
+  // No two parts within the widest reach of any query: nothing to look at.
+  const double reach = std::max(def_.margin, def_.max_depth) + def_.rim_thickness;
+  bool any = def_.same_component;
+  for (int a = 0; a < component_count_ && !any; ++a)
+    for (int b = a + 1; b < component_count_ && !any; ++b) any = part_[a].inflated(reach).overlaps(part_[b]);
+  if (!any) {
+    out.contacts.clear();
+    out.edges.clear();
+    out.rims.clear();
+    if (stats) *stats = {};
+    return;
+  }
+  findVertices(p_WV, previous.contacts, out.contacts, stats);
+  findEdgePairs(p_WV, previous.edges, out.edges);
+  findRimPairs(p_WV, previous.rims, out.rims);
+}
+
+void TissueProximity::findVertices(const Points3& p_WV, std::span<const TissueContact> previous,
+                                   std::vector<TissueContact>& out, TissueContactStats* stats) {
   const int n = static_cast<int>(component_.size());
-  checkPositions(p_WV, n);
   out.clear();
   TissueContactStats local;
   const double reach = std::max(def_.margin, def_.max_depth);
@@ -258,7 +298,7 @@ void TissueProximity::find(const Points3& p_WV, std::span<const TissueContact> p
   // Part boxes: with different parts only, a triangle matters only where it comes
   // within reach of another part's box, and a vertex only inside one; this keeps
   // the grid to the region where the parts meet.
-  const std::vector<Aabb> part = partBoxes(p_WV, component_, component_count_);
+  const std::vector<Aabb>& part = part_;
   if (!def_.same_component) {
     // No two parts within reach of each other: nothing can touch, so no triangle or
     // vertex is looked at (two vessel ends apart cost the boxes alone).
@@ -375,14 +415,12 @@ SegmentSegmentResult closestEdgePoints(const Vec3& a0, const Vec3& a1, const Vec
 
 }  // namespace
 
-void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeContact> previous,
-                                std::vector<TissueEdgeContact>& out) {
-  const int n = static_cast<int>(component_.size());
-  checkPositions(p_WV, n);
+void TissueProximity::findEdgePairs(const Points3& p_WV, std::span<const TissueEdgeContact> previous,
+                                    std::vector<TissueEdgeContact>& out) {
   out.clear();
   if (!def_.edge_contact || feature_edges_.empty() || component_count_ < 2) return;
   const double reach = std::max(def_.margin, def_.max_depth) + def_.rim_thickness;
-  const std::vector<Aabb> part = partBoxes(p_WV, component_, component_count_);
+  const std::vector<Aabb>& part = part_;
   // An edge matters only within reach of another part's box.
   thread_local std::vector<int> near;
   thread_local std::vector<Aabb> box;
@@ -454,15 +492,13 @@ void TissueProximity::findEdges(const Points3& p_WV, std::span<const TissueEdgeC
   });
 }
 
-void TissueProximity::findRims(const Points3& p_WV, std::span<const TissueRimContact> previous,
-                               std::vector<TissueRimContact>& out) {
-  const int n = static_cast<int>(component_.size());
-  checkPositions(p_WV, n);
+void TissueProximity::findRimPairs(const Points3& p_WV, std::span<const TissueRimContact> previous,
+                                   std::vector<TissueRimContact>& out) {
   out.clear();
   const double t = def_.rim_thickness;
   if (!def_.edge_contact || !(t > 0.0) || component_count_ < 2) return;
   const double reach = std::max(def_.margin, def_.max_depth) + t;
-  const std::vector<Aabb> part = partBoxes(p_WV, component_, component_count_);
+  const std::vector<Aabb>& part = part_;
   // The rim edges within reach of another part, with their faces now: the wall's
   // normal n_w and the face normal n_f (in the wall, across the edge, out of the mesh).
   struct Face {

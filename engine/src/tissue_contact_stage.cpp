@@ -19,24 +19,21 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     // The rest positions pick the sharp (feature) edges for edge-edge contact.
     finder_.emplace(w.mesh.triangles, w.model.rest_positions, def_.proximity);
     topology_version_ = w.topology_version;
-    previous_.clear();
-    previous_edges_.clear();
-    previous_rims_.clear();
+    previous_ = {};
     held_normal_.clear();
   }
-  finder_->find(w.state.x, previous_, contacts_);
-  previous_ = contacts_;
-  finder_->findEdges(w.state.x, previous_edges_, edge_contacts_);
-  previous_edges_ = edge_contacts_;
-  finder_->findRims(w.state.x, previous_rims_, rim_contacts_);
-  previous_rims_ = rim_contacts_;
+  finder_->findAll(w.state.x, previous_, found_);
+  previous_ = found_;
+  const std::vector<collision::TissueContact>& contacts = found_.contacts;
+  const std::vector<collision::TissueEdgeContact>& edges = found_.edges;
+  const std::vector<collision::TissueRimContact>& rims = found_.rims;
 
   (void)dt;
   first_spring_ = w.contact_springs.size();
   pushing_.clear();
   held_next_.clear();
-  for (std::size_t k = 0; k < contacts_.size(); ++k) {
-    const collision::TissueContact& c = contacts_[k];
+  for (std::size_t k = 0; k < contacts.size(); ++k) {
+    const collision::TissueContact& c = contacts[k];
     Vec3 normal = c.normal_W;
     double depth = c.depth;
     const HeldNormal key{c.vertex, c.triangle_component};
@@ -69,8 +66,8 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   // points, gap n . (p_a(x) - p_b(x)) + reach = the depth at the start of the step,
   // edge b pushed along +n and edge a along -n. Pushing pairs only, as above.
   edge_pushing_.clear();
-  for (std::size_t k = 0; k < edge_contacts_.size(); ++k) {
-    const collision::TissueEdgeContact& c = edge_contacts_[k];
+  for (std::size_t k = 0; k < edges.size(); ++k) {
+    const collision::TissueEdgeContact& c = edges[k];
     if (!(c.depth > 0.0)) continue;
     tissue::ContactSpring spring;
     spring.nodes = {c.nodes_a[0], c.nodes_a[1], c.nodes_b[0], c.nodes_b[1]};
@@ -84,8 +81,8 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   // A rim vertex against another part's cut face: gap n . (p_e(x) - x_V) = the
   // depth at the start of the step, the vertex pushed along +n, the edge along -n.
   rim_pushing_.clear();
-  for (std::size_t k = 0; k < rim_contacts_.size(); ++k) {
-    const collision::TissueRimContact& c = rim_contacts_[k];
+  for (std::size_t k = 0; k < rims.size(); ++k) {
+    const collision::TissueRimContact& c = rims[k];
     if (!(c.depth > 0.0)) continue;
     tissue::ContactSpring spring;
     spring.nodes = {c.nodes[0], c.nodes[1], c.vertex, -1};
@@ -96,11 +93,11 @@ void TissueContactStage::add(World::Impl& w, double dt) {
     w.contact_springs.push_back(spring);
     rim_pushing_.push_back(static_cast<int>(k));
   }
-  out_.contacts = static_cast<int>(contacts_.size());
+  out_.contacts = static_cast<int>(contacts.size());
   out_.pushing = static_cast<int>(pushing_.size());
-  out_.edge_contacts = static_cast<int>(edge_contacts_.size());
+  out_.edge_contacts = static_cast<int>(edges.size());
   out_.edge_pushing = static_cast<int>(edge_pushing_.size());
-  out_.rim_contacts = static_cast<int>(rim_contacts_.size());
+  out_.rim_contacts = static_cast<int>(rims.size());
   out_.rim_pushing = static_cast<int>(rim_pushing_.size());
   out_.us = microsecondsSince(t0);
 }

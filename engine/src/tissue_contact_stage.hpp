@@ -50,12 +50,10 @@ class TissueContactStage {
   TissueContactDef def_;
   std::optional<collision::TissueProximity> finder_;
   std::uint64_t topology_version_ = 0;
-  std::vector<collision::TissueContact> contacts_, previous_;
-  std::vector<int> pushing_;   // index into contacts_ of each spring
-  std::vector<collision::TissueEdgeContact> edge_contacts_, previous_edges_;
-  std::vector<int> edge_pushing_;  // index into edge_contacts_ of each edge spring (after the vertex ones)
-  std::vector<collision::TissueRimContact> rim_contacts_, previous_rims_;
-  std::vector<int> rim_pushing_;   // index into rim_contacts_ of each rim spring (after the edge ones)
+  collision::TissueContactSet found_, previous_;  // this step's pairs and the last step's
+  std::vector<int> pushing_;       // index into found_.contacts of each spring
+  std::vector<int> edge_pushing_;  // index into found_.edges of each edge spring (after the vertex ones)
+  std::vector<int> rim_pushing_;   // index into found_.rims of each rim spring (after the edge ones)
   // The normals the pushing springs had last step, one per (vertex, part),
   // sorted: kept while the pair persists (see add()). As many as pushed, not
   // one per vertex, so the stage's cost stays with its contacts.

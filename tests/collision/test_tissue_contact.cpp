@@ -596,5 +596,36 @@ TEST(TissueRimContact, PastTheFaceOnlyAKnownPairIsReported) {
   EXPECT_THROW(finder.findRims(bad, {}, rims), InputError);
 }
 
+// findAll is the three queries on positions checked and boxed once: the same pairs,
+// step after step (each call fed the last one's result), and nothing for parts out
+// of reach.
+TEST(TissueContactSet, FindAllIsTheThreeQueriesAtOnce) {
+  const Surface s = facingTubes(0.05e-3, Vec3(0.2e-3, 0, 0));
+  TissueProximity finder(s.triangles, s.x, thickRims());
+  TissueContactSet previous, all;
+  std::vector<TissueContact> contacts;
+  std::vector<TissueEdgeContact> edges;
+  std::vector<TissueRimContact> rims;
+  for (double gap : {0.05e-3, 0.02e-3, -0.04e-3}) {
+    const Points3 x = facingTubes(gap, Vec3(0.2e-3, 0, 0)).x;
+    finder.find(x, previous.contacts, contacts);
+    finder.findEdges(x, previous.edges, edges);
+    finder.findRims(x, previous.rims, rims);
+    finder.findAll(x, previous, all);
+    EXPECT_EQ(all.contacts, contacts) << gap;
+    EXPECT_EQ(all.edges, edges) << gap;
+    EXPECT_EQ(all.rims, rims) << gap;
+    EXPECT_EQ(all.rims.size(), 24u) << gap;
+    previous = all;
+  }
+  finder.findAll(facingTubes(2e-3).x, previous, all);
+  EXPECT_TRUE(all.contacts.empty());
+  EXPECT_TRUE(all.edges.empty());
+  EXPECT_TRUE(all.rims.empty());
+  Points3 bad = s.x;
+  bad(2, 5) = INFINITY;
+  EXPECT_THROW(finder.findAll(bad, previous, all), InputError);
+}
+
 }  // namespace
 }  // namespace sutura::collision

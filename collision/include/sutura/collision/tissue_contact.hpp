@@ -14,6 +14,7 @@
 // nodes along -normal_W, with equal and opposite forces.
 #pragma once
 
+#include <sutura/collision/broad_phase.hpp>
 #include <sutura/collision/contact.hpp>
 
 #include <array>
@@ -128,6 +129,13 @@ struct TissueRimContact {
   friend bool operator==(const TissueRimContact&, const TissueRimContact&) = default;
 };
 
+// What one step's query finds, every kind of pair (TissueProximity::findAll).
+struct TissueContactSet {
+  std::vector<TissueContact> contacts;   // vertex against triangle
+  std::vector<TissueEdgeContact> edges;  // feature edge against feature edge
+  std::vector<TissueRimContact> rims;    // rim vertex against cut face
+};
+
 struct TissueContactStats {
   int candidate_pairs = 0;     // (vertex, triangle) pairs the grid passed to the kernel
   int degenerate_skipped = 0;  // triangles of (near) zero area left out this query
@@ -177,6 +185,12 @@ class TissueProximity {
   // Output sorted by (vertex, edge_component).
   // @throws InputError on a non-finite position or a wrong column count.
   void findRims(const Points3& p_WV, std::span<const TissueRimContact> previous, std::vector<TissueRimContact>& out);
+  // find, findEdges and findRims at once, on positions checked and boxed once (the
+  // engine's per-step query): the same results; parts out of each other's widest
+  // reach cost their boxes alone. `previous` is the last call's `out`.
+  // @throws InputError on a non-finite position or a wrong column count.
+  void findAll(const Points3& p_WV, const TissueContactSet& previous, TissueContactSet& out,
+               TissueContactStats* stats = nullptr);
   // The feature edges (node pairs, lower node first), in order of their nodes.
   const std::vector<std::array<int, 2>>& featureEdges() const { return feature_edges_; }
 
@@ -186,6 +200,12 @@ class TissueProximity {
 
  private:
   bool excluded(int vertex, int triangle);
+  // The queries after the positions are checked and part_ holds the part boxes.
+  void findVertices(const Points3& p_WV, std::span<const TissueContact> previous, std::vector<TissueContact>& out,
+                    TissueContactStats* stats);
+  void findEdgePairs(const Points3& p_WV, std::span<const TissueEdgeContact> previous,
+                     std::vector<TissueEdgeContact>& out);
+  void findRimPairs(const Points3& p_WV, std::span<const TissueRimContact> previous, std::vector<TissueRimContact>& out);
 
   TissueProximityDef def_;
   std::vector<Triangle> triangles_;
@@ -195,6 +215,7 @@ class TissueProximity {
   std::vector<std::array<int, 2>> feature_edges_;
   std::vector<std::uint8_t> boundary_edge_;  // per feature edge: on one triangle only
   std::vector<int> rim_triangle_;            // per feature edge: its triangle if a boundary edge, else -1
+  std::vector<Aabb> part_;                   // scratch: each part's box at the positions of the query
   void findFeatureEdges(const Points3* rest_W);
   // Grid scratch: (cell key, triangle) sorted by key.
   std::vector<std::pair<std::uint64_t, int>> cells_;
