@@ -197,41 +197,36 @@ void SutureStage::load(World::Impl& w, double dt) {
 }
 
 void SutureStage::addSpanTurning(World::Impl& w) {
-  // A taut span pulls its holes with T along its chord, taken at the step's start.
-  // Moved across the chord by dx, a hole sees that pull turn by dx / L: a lateral
-  // stiffness T / L (the string's geometric stiffness), which the lagged direction
-  // leaves out of the solve. Just after the needle's tail leaves a hole, L is a
-  // fraction of a millimetre, T / L passes 1 kN/m, and an open rim's light nodes
-  // swung across the chord with period 2 (1.2 mm a step on the transected
-  // stitch). Two springs across the chord per hole end put that stiffness in the
-  // solve; each is anchored where the hole is now, so it adds no force at the
-  // step's start, only the turn of the pull within the step. The other end is
-  // held where it is (the needle's tail is kinematic over the step; another hole's
-  // own springs carry its share), so the turn is one-sided by O(dx) per step.
+  // The first span pulls its hole with T toward the needle's tail, along the chord
+  // taken with the hole where it starts the step (the tail is already where it
+  // ends it). Moved across the chord by dx within the step, the hole sees that pull
+  // turn by dx / L: a lateral stiffness T / L (the string's geometric stiffness)
+  // that the lagged direction leaves out of the solve. Just after the tail leaves
+  // a hole, L is a fraction of a millimetre and T / L passes 1 kN/m: an open rim's
+  // light nodes swung across the chord with period 2 (1.2 mm a step on the
+  // transected stitch). Two springs across the chord, anchored where the hole is
+  // now, put that stiffness in the solve: no force at the step's start, only the
+  // turn of the pull within it. The spans between holes are left lagged: they are
+  // millimetres long (T / L tens of N/m), and a one-sided spring on each of their
+  // holes would resist the two holes moving together, which the exact two-hole
+  // turn does not (it takes six nodes, past a ContactSpring's four).
   const suture::TensionSolution& t = thread_.tension;
-  const std::size_t m = thread_.punctures.size();
-  if (t.tension.size() != m) return;
-  auto node = [&](std::size_t c) { return c == 0 ? input_.needle_point_W : input_.puncture_points_W[c - 1]; };
-  for (std::size_t k = 0; k < m; ++k) {
-    if (!(t.tension[k] > 0.0)) continue;
-    const Vec3 chord = node(k + 1) - node(k);
-    const double length = std::max(chord.norm(), kMinTurningLength);
-    const Vec3 e = chord.normalized();
-    Vec3 u = e.unitOrthogonal();
-    const Vec3 v = e.cross(u);
-    for (std::size_t c : {k, k + 1}) {
-      if (c == 0) continue;
-      const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[c - 1].id]];
-      for (const Vec3& n : {u, v}) {
-        tissue::ContactSpring spring;
-        spring.nodes = {hole.nodes[0], hole.nodes[1], hole.nodes[2], -1};
-        spring.weights = {hole.weights[0], hole.weights[1], hole.weights[2], 0.0};
-        spring.normal_W = n;
-        spring.offset = -n.dot(node(c));  // gap n . (p(x) - p now)
-        spring.stiffness = t.tension[k] / length;
-        w.contact_springs.push_back(spring);
-      }
-    }
+  if (thread_.punctures.empty() || t.tension.empty() || !(t.tension[0] > 0.0)) return;
+  const Vec3 hole_W = input_.puncture_points_W[0];
+  const Vec3 chord = hole_W - input_.needle_point_W;
+  const double length = std::max(chord.norm(), kMinTurningLength);
+  if (!(chord.norm() > 0.0)) return;
+  const Vec3 e = chord.normalized();
+  const Vec3 u = e.unitOrthogonal(), v = e.cross(u);
+  const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[0].id]];
+  for (const Vec3& n : {u, v}) {
+    tissue::ContactSpring spring;
+    spring.nodes = {hole.nodes[0], hole.nodes[1], hole.nodes[2], -1};
+    spring.weights = {hole.weights[0], hole.weights[1], hole.weights[2], 0.0};
+    spring.normal_W = n;
+    spring.offset = -n.dot(hole_W);  // gap n . (p(x) - p now)
+    spring.stiffness = t.tension[0] / length;
+    w.contact_springs.push_back(spring);
   }
 }
 
