@@ -2,6 +2,7 @@
 #pragma once
 
 #include <sutura/collision/contact.hpp>
+#include <sutura/collision/point_triangle.hpp>
 #include <sutura/collision/shapes.hpp>
 
 #include <initializer_list>
@@ -20,6 +21,9 @@ void checkShape(const Capsule& c);
 inline void checkShape(const Box& b) { checkBox(b); }
 // Finite vertices and |AB x AC| >= 1e-14 |longest edge|^2. Returns the unit normal.
 Vec3 checkTriangle(const TriangleGeom& triangle);
+// closestPointOnTriangle without its checks, for callers that ran them once for many
+// queries: p_WP finite, the triangle passed checkTriangle, n its unit normal.
+PointTriangleResult closestPointOnCheckedTriangle(const Vec3& p_WP, const TriangleGeom& triangle, const Vec3& n);
 
 // Absolute rounding tolerance (m) for "is this distance zero?" decisions: 64 ulp of
 // the largest coordinate or length involved. At 0.1 m that is ~1.4e-15 m, three

@@ -9,6 +9,12 @@ Vec3 triangleNormal(const TriangleGeom& triangle) { return detail::checkTriangle
 PointTriangleResult closestPointOnTriangle(const Vec3& p_WP, const TriangleGeom& triangle) {
   const Vec3 n = detail::checkTriangle(triangle);
   detail::checkFinite(p_WP, "closestPointOnTriangle: p_WP");
+  return detail::closestPointOnCheckedTriangle(p_WP, triangle, n);
+}
+
+namespace detail {
+
+PointTriangleResult closestPointOnCheckedTriangle(const Vec3& p_WP, const TriangleGeom& triangle, const Vec3& n) {
   const Vec3& a = triangle.p_WA;
   const Vec3& b = triangle.p_WB;
   const Vec3& c = triangle.p_WC;
@@ -68,4 +74,5 @@ PointTriangleResult closestPointOnTriangle(const Vec3& p_WP, const TriangleGeom&
   return finish(q, Vec3(1 - v - w, v, w), TriangleRegion::kFace);
 }
 
+}  // namespace detail
 }  // namespace sutura::collision

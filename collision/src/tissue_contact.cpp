@@ -4,6 +4,8 @@
 #include <sutura/collision/point_triangle.hpp>
 #include <sutura/collision/segment_segment.hpp>
 
+#include "checks.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -320,8 +322,15 @@ void TissueProximity::findVertices(const Points3& p_WV, std::span<const TissueCo
   // Uniform grid over the candidate triangles' boxes grown by the reach. The cell
   // is about one triangle plus the reach wide, so a triangle covers at most two
   // cells per axis and a vertex looks into its own cell only.
-  std::vector<int> tri_ids;
-  std::vector<Aabb> tri_box;
+  // The candidates' normals are taken once here, for every vertex that tests them
+  // (positions were checked finite and degenerate triangles are left out, so the
+  // kernel runs without its own checks).
+  thread_local std::vector<int> tri_ids;
+  thread_local std::vector<Aabb> tri_box;
+  thread_local std::vector<Vec3> tri_normal;
+  tri_ids.clear();
+  tri_box.clear();
+  tri_normal.clear();
   double extent = 0.0;
   for (std::size_t t = 0; t < triangles_.size(); ++t) {
     const TriangleGeom g = geomOf(triangles_[t], p_WV);
@@ -333,6 +342,7 @@ void TissueProximity::findVertices(const Points3& p_WV, std::span<const TissueCo
     }
     tri_ids.push_back(static_cast<int>(t));
     tri_box.push_back(box);
+    tri_normal.push_back((g.p_WB - g.p_WA).cross(g.p_WC - g.p_WA).normalized());
     extent += (box.hi - box.lo).maxCoeff();
   }
   std::vector<Candidate> best;
@@ -379,7 +389,7 @@ void TissueProximity::findVertices(const Points3& p_WV, std::span<const TissueCo
         if (tc == component_[v] && (!def_.same_component || excluded(v, t))) return;
         const TriangleGeom g = geomOf(triangles_[t], p_WV);
         ++local.candidate_pairs;
-        offer(best, t, tc, closestPointOnTriangle(p, g), triangleNormal(g));
+        offer(best, t, tc, detail::closestPointOnCheckedTriangle(p, g, tri_normal[q]), tri_normal[q]);
       };
       const std::uint64_t k = key(cellOf(p.x()), cellOf(p.y()), cellOf(p.z()));
       auto range = std::equal_range(cells_.begin(), cells_.end(), std::pair<std::uint64_t, int>{k, -1},
@@ -446,13 +456,13 @@ void TissueProximity::findEdgePairs(const Points3& p_WV, std::span<const TissueE
       if (ca > cb) std::swap(ea, eb), std::swap(ca, cb);
       const std::array<int, 2>& na = feature_edges_[ea];
       const std::array<int, 2>& nb = feature_edges_[eb];
-      const SegmentSegmentResult r = closestEdgePoints(p_WV.col(na[0]), p_WV.col(na[1]), p_WV.col(nb[0]), p_WV.col(nb[1]));
-      if (!(r.s > kInterior && r.s < 1.0 - kInterior && r.t > kInterior && r.t < 1.0 - kInterior)) continue;
       // Open rims within 45 degrees of parallel meet face to face (findRims).
       if (def_.rim_thickness > 0.0 && boundary_edge_[ea] && boundary_edge_[eb]) {
         const Vec3 da = p_WV.col(na[1]) - p_WV.col(na[0]), db = p_WV.col(nb[1]) - p_WV.col(nb[0]);
         if (std::abs(da.dot(db)) > kCos45 * da.norm() * db.norm()) continue;
       }
+      const SegmentSegmentResult r = closestEdgePoints(p_WV.col(na[0]), p_WV.col(na[1]), p_WV.col(nb[0]), p_WV.col(nb[1]));
+      if (!(r.s > kInterior && r.s < 1.0 - kInterior && r.t > kInterior && r.t < 1.0 - kInterior)) continue;
       const Vec3 d = r.p_W2 - r.p_W1;
       const double contact_reach = 0.5 * def_.rim_thickness * (boundary_edge_[ea] + boundary_edge_[eb]);
       auto it = std::lower_bound(previous.begin(), previous.end(), std::pair{ea, eb},
@@ -519,7 +529,7 @@ void TissueProximity::findRimPairs(const Points3& p_WV, std::span<const TissueRi
     const Triangle& tri = triangles_[rim_triangle_[e]];
     const TriangleGeom g = geomOf(tri, p_WV);
     if (degenerate(g)) continue;  // no wall normal: no face
-    const Vec3 n_w = triangleNormal(g);
+    const Vec3 n_w = (g.p_WB - g.p_WA).cross(g.p_WC - g.p_WA).normalized();
     const Vec3 edge = b1 - b0;
     const int apex = tri[0] + tri[1] + tri[2] - feature_edges_[e][0] - feature_edges_[e][1];
     Vec3 n_f = edge.cross(n_w).normalized();
