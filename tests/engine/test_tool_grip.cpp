@@ -83,8 +83,9 @@ TEST(ToolGrip, NeedleReleasedInTheTissueIsCarriedByItsHolesAndTheStitchCompletes
       EXPECT_EQ(r.needle_punctures, 2) << t;
       EXPECT_EQ(r.friction_on_needle_W, Vec3::Zero()) << t;
       // The holes' non-rigid spring-back once the shaft's drag along them goes:
-      // 11.5 um measured (5.8 um while the explicit friction alternated step to step
-      // and its drag averaged out).
+      // 7.5 um measured on the transected ends (11.5 um on the capped ends; 5.8 um
+      // there while the explicit friction alternated step to step and its drag
+      // averaged out).
       EXPECT_LT(r.carried_residual, 15e-6) << t;
       if (released_steps == 1) first = moved;
       if (released_steps > 1 && previous > 1e-6) {
