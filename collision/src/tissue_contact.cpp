@@ -556,7 +556,10 @@ void TissueProximity::findRimPairs(const Points3& p_WV, std::span<const TissueRi
       const int cf = component_[feature_edges_[f.edge][0]];
       if (cf == cv || !f.box.overlaps(Aabb{p, p}) || !(outward.dot(f.n_f) < 0.0)) continue;
       const Vec3 edge = f.b1 - f.b0;
-      const double s = std::clamp(edge.dot(p - f.b0) / edge.squaredNorm(), 0.0, 1.0);
+      const double along = edge.dot(p - f.b0) / edge.squaredNorm();
+      // Past the face's end by more than the wall's thickness: the next face's vertex.
+      if (!(std::max(-along, along - 1.0) * edge.norm() <= t)) continue;
+      const double s = std::clamp(along, 0.0, 1.0);
       const Vec3 q = f.b0 + s * edge;
       const Vec3 d = p - q;
       const double lateral = f.n_w.dot(d);

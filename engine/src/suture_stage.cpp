@@ -214,9 +214,9 @@ void SutureStage::addSpanTurning(World::Impl& w) {
   if (thread_.punctures.empty() || t.tension.empty() || !(t.tension[0] > 0.0)) return;
   const Vec3 hole_W = input_.puncture_points_W[0];
   const Vec3 chord = hole_W - input_.needle_point_W;
+  if (!(chord.norm() > 0.0)) return;  // no direction to turn
   const double length = std::max(chord.norm(), kMinTurningLength);
-  if (!(chord.norm() > 0.0)) return;
-  const Vec3 e = chord.normalized();
+  const Vec3 e = chord / chord.norm();
   const Vec3 u = e.unitOrthogonal(), v = e.cross(u);
   const tissue::TissuePuncture& hole = piercing_.punctures[tissue_of_thread_[thread_.punctures[0].id]];
   for (const Vec3& n : {u, v}) {

@@ -1,9 +1,11 @@
 // Private to the engine: tissue-tissue contact (scene block "tissue_contact"),
 // wired into World::step around the solve. Built only when the scene asks for it.
 //
-//   add():    before the solve. Vertex-triangle proximity between parts of the
-//             surface on the start-of-step positions (collision::TissueProximity);
-//             every penetrating pair becomes one 4-node contact spring in the solve.
+//   add():    before the solve. Proximity between parts of the surface on the
+//             start-of-step positions (collision::TissueProximity::findAll: vertex
+//             against triangle, feature edge against edge, rim vertex against cut
+//             face); every penetrating pair becomes one contact spring in the solve
+//             (4 nodes, 4 nodes, 3 nodes), its weights summing to zero.
 //   finish(): after the solve. The springs' forces at the end of the step are read
 //             back, and the springs are taken out of World::Impl::contact_springs,
 //             so the tools' readouts never see them.

@@ -596,6 +596,35 @@ TEST(TissueRimContact, PastTheFaceOnlyAKnownPairIsReported) {
   EXPECT_THROW(finder.findRims(bad, {}, rims), InputError);
 }
 
+// A face spans its edge: a vertex past the edge's end by more than the wall's
+// thickness is not on it. Two single triangles with open rims along x facing each
+// other 0.05 mm apart (A's below z = 0, B's above), B shifted along x.
+TEST(TissueRimContact, AFaceEndsAtItsEdgesEnds) {
+  auto strips = [](double shift) {
+    Surface s;
+    s.x.resize(3, 6);
+    s.x.col(0) = Vec3(0, 0, 0);
+    s.x.col(1) = Vec3(1e-3, 0, 0);
+    s.x.col(2) = Vec3(0.5e-3, 0, -1e-3);
+    s.x.col(3) = Vec3(shift, 0, 0.05e-3);
+    s.x.col(4) = Vec3(shift + 1e-3, 0, 0.05e-3);
+    s.x.col(5) = Vec3(shift + 0.5e-3, 0, 1.05e-3);
+    s.triangles = {{0, 1, 2}, {3, 5, 4}};
+    return s;
+  };
+  const Surface near = strips(1.3e-3);  // B's first vertex 0.3 mm past A's end
+  TissueProximity finder(near.triangles, near.x, thickRims());
+  std::vector<TissueRimContact> out;
+  finder.findRims(near.x, {}, out);
+  ASSERT_EQ(out.size(), 2u);  // A's vertex 1 on B's face, B's vertex 3 on A's
+  EXPECT_EQ(out[0].vertex, 1);
+  EXPECT_EQ(out[1].vertex, 3);
+  for (const TissueRimContact& c : out) EXPECT_NEAR(c.depth, -0.05e-3, kLength);
+  const Surface far = strips(1.6e-3);  // 0.6 mm past: beyond the 0.5 mm wall
+  finder.findRims(far.x, {}, out);
+  EXPECT_TRUE(out.empty());
+}
+
 // findAll is the three queries on positions checked and boxed once: the same pairs,
 // step after step (each call fed the last one's result), and nothing for parts out
 // of reach.

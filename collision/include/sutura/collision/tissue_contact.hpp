@@ -109,7 +109,7 @@ struct TissueEdgeContact {
 //   lateral = n_w . d   (n_w the edge triangle's normal: across the wall)
 //   depth   = -normal_W . d   (> 0 the vertex is past the face's plane)
 // The pair is reported while |lateral| <= rim_thickness (the two strips' half
-// widths), the faces oppose (the vertex's own rim faces outward against this one)
+// widths), p projects onto the edge or within rim_thickness past an end, the faces oppose (the vertex's own rim faces outward against this one)
 // and -max_depth < -depth < margin; a pair seen for the first time must be in front
 // of the face, within the margin. normal_W is the face's normal, kept from
 // `previous` while within 25 degrees of the present one (like a vertex contact's
