@@ -176,8 +176,8 @@ void expectTheEndsClose(const SceneRun& run, const char* model) {
   std::printf("%s: knot seated at %.3f s, rims touch at %.3f s, clamp travel %.3f mm, final force %.4f N\n", model,
               run.samples[seat].t, run.samples[touch].t, 1e3 * (last.travel_a - last.travel_b), last.feedback);
   EXPECT_GT(last.travel_a - last.travel_b, 4.8e-3);
-  // The rims bear the pull: it rises against them (by 0.082 N on the surface model,
-  // 0.136 N on the hybrid by 4.8 s; the rise is fragile, docs/suture.md: once the
+  // The rims bear the pull: it rises against them (by 0.084 N on the surface model,
+  // 0.134 N on the hybrid by 4.8 s; the rise is fragile, docs/suture.md: once the
   // needle stops it steps up only where the tissue's settling opened no slack).
   EXPECT_GT(last.feedback, run.samples[touch].feedback + 0.05);
 }
