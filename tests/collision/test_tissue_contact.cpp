@@ -596,6 +596,36 @@ TEST(TissueRimContact, PastTheFaceOnlyAKnownPairIsReported) {
   EXPECT_THROW(finder.findRims(bad, {}, rims), InputError);
 }
 
+// The rim pairs are the geometry's, not the frame's: under 24 random rigid motions
+// (rotations of any angle, translations up to 0.1 m) the same pairs come back, the
+// depth and lateral offset to 1e-12 m, the normals turned with the tubes.
+TEST(TissueRimContact, RigidMotionsMoveThePairsWithTheTubes) {
+  const Surface s = facingTubes(0.04e-3, Vec3(0.25e-3, -0.1e-3, 0));
+  TissueProximity finder(s.triangles, s.x, thickRims());
+  std::vector<TissueRimContact> base, moved;
+  finder.findRims(s.x, {}, base);
+  ASSERT_EQ(base.size(), 24u);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int k = 0; k < 24; ++k) {
+    const Eigen::Quaterniond R(Eigen::AngleAxisd(3.14159265358979323846 * u(rng), Vec3(u(rng), u(rng), u(rng)).normalized()));
+    const Vec3 shift = 0.1 * Vec3(u(rng), u(rng), u(rng)) / std::sqrt(3.0);
+    Points3 x = s.x;
+    for (Eigen::Index i = 0; i < x.cols(); ++i) x.col(i) = R * s.x.col(i) + shift;
+    finder.findRims(x, {}, moved);
+    ASSERT_EQ(moved.size(), base.size()) << "motion " << k;
+    for (std::size_t i = 0; i < base.size(); ++i) {
+      EXPECT_EQ(moved[i].vertex, base[i].vertex);
+      EXPECT_EQ(moved[i].edge, base[i].edge);
+      EXPECT_NEAR(moved[i].depth, base[i].depth, kLength);
+      EXPECT_NEAR(moved[i].lateral, base[i].lateral, kLength);
+      EXPECT_NEAR(moved[i].s, base[i].s, 1e-9);
+      EXPECT_NEAR((moved[i].normal_W - R * base[i].normal_W).norm(), 0.0, 1e-12);
+      EXPECT_NEAR((moved[i].point_W - (R * base[i].point_W + shift)).norm(), 0.0, kLength);
+    }
+  }
+}
+
 // A face spans its edge: a vertex past the edge's end by more than the wall's
 // thickness is not on it. Two single triangles with open rims along x facing each
 // other 0.05 mm apart (A's below z = 0, B's above), B shifted along x.
