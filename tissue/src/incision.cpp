@@ -43,14 +43,16 @@ int thirdVertex(const Triangle& t, int a, int b) {
 
 Vec3 crossOf(const Vec3& p0, const Vec3& p1, const Vec3& p2) { return (p1 - p0).cross(p2 - p0); }
 
-// Smallest interior angle in degrees; atan2 of |cross| and dot stays accurate
-// for the near-0 and near-180 degree angles the floor is about.
+// Smallest interior angle in degrees: the angle opposite the shortest edge (the
+// larger side faces the larger angle), so one atan2 instead of three; atan2 of
+// |cross| and dot stays accurate for the near-0 and near-180 degree angles the
+// floor is about.
 double minAngleDeg(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
-  auto angle = [](const Vec3& o, const Vec3& a, const Vec3& b) {
-    const Vec3 u = a - o, w = b - o;
-    return std::atan2(u.cross(w).norm(), u.dot(w));
-  };
-  return kRadToDeg * std::min({angle(p0, p1, p2), angle(p1, p2, p0), angle(p2, p0, p1)});
+  const Vec3* p[3] = {&p0, &p1, &p2};
+  const double l0 = (p2 - p1).squaredNorm(), l1 = (p0 - p2).squaredNorm(), l2 = (p1 - p0).squaredNorm();
+  const int k = l0 <= l1 && l0 <= l2 ? 0 : (l1 <= l2 ? 1 : 2);  // the corner facing the shortest edge
+  const Vec3 u = *p[(k + 1) % 3] - *p[k], w = *p[(k + 2) % 3] - *p[k];
+  return kRadToDeg * std::atan2(u.cross(w).norm(), u.dot(w));
 }
 
 void requireFinite(const Vec3& p, const char* where) {
