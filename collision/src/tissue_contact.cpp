@@ -237,6 +237,18 @@ void partBoxes(const Points3& p_WV, const std::vector<int>& component, int count
 
 TriangleGeom geomOf(const Triangle& t, const Points3& p_WV) { return {p_WV.col(t[0]), p_WV.col(t[1]), p_WV.col(t[2])}; }
 
+// Whether a box of part `component` comes within reach of another part's box.
+bool nearAnotherPart(const Aabb& box, int component, const std::vector<Aabb>& part, double reach) {
+  for (int k = 0; k < static_cast<int>(part.size()); ++k)
+    if (k != component && box.overlaps(part[k].inflated(reach))) return true;
+  return false;
+}
+
+Aabb edgeBox(const Points3& p_WV, const std::array<int, 2>& edge) {
+  const Vec3 p = p_WV.col(edge[0]), q = p_WV.col(edge[1]);
+  return {p.cwiseMin(q), p.cwiseMax(q)};
+}
+
 void emit(int vertex, int vertex_component, std::vector<Candidate>& best, const Vec3& p_WV,
           const TissueProximityDef& def, std::span<const TissueContact> previous, std::vector<TissueContact>& out) {
   std::sort(best.begin(), best.end(), [](const Candidate& a, const Candidate& b) { return a.component < b.component; });
@@ -313,10 +325,7 @@ void TissueProximity::findVertices(const Points3& p_WV, std::span<const TissueCo
     }
   }
   auto nearOtherPart = [&](const Aabb& box, int component) {
-    if (def_.same_component) return true;
-    for (int c = 0; c < component_count_; ++c)
-      if (c != component && box.overlaps(part[c].inflated(reach))) return true;
-    return false;
+    return def_.same_component || nearAnotherPart(box, component, part, reach);
   };
 
   // Uniform grid over the candidate triangles' boxes grown by the reach. The cell
@@ -375,12 +384,7 @@ void TissueProximity::findVertices(const Points3& p_WV, std::span<const TissueCo
     for (int v = 0; v < n; ++v) {
       const Vec3 p = p_WV.col(v);
       const Aabb point{p, p};
-      if (!def_.same_component) {
-        bool near = false;
-        for (int c = 0; c < component_count_ && !near; ++c)
-          near = c != component_[v] && point.overlaps(part[c].inflated(reach));
-        if (!near) continue;
-      }
+      if (!def_.same_component && !nearAnotherPart(point, component_[v], part, reach)) continue;
       best.clear();
       auto test = [&](int q) {
         const int t = tri_ids[q];
@@ -437,12 +441,8 @@ void TissueProximity::findEdgePairs(const Points3& p_WV, std::span<const TissueE
   near.clear();
   box.clear();
   for (std::size_t e = 0; e < feature_edges_.size(); ++e) {
-    const Vec3 p = p_WV.col(feature_edges_[e][0]), q = p_WV.col(feature_edges_[e][1]);
-    const Aabb b{p.cwiseMin(q), p.cwiseMax(q)};
-    const int c = component_[feature_edges_[e][0]];
-    bool any = false;
-    for (int k = 0; k < component_count_ && !any; ++k) any = k != c && b.overlaps(part[k].inflated(reach));
-    if (!any) continue;
+    const Aabb b = edgeBox(p_WV, feature_edges_[e]);
+    if (!nearAnotherPart(b, component_[feature_edges_[e][0]], part, reach)) continue;
     near.push_back(static_cast<int>(e));
     box.push_back(b);
   }
@@ -520,12 +520,9 @@ void TissueProximity::findRimPairs(const Points3& p_WV, std::span<const TissueRi
   faces.clear();
   for (std::size_t e = 0; e < feature_edges_.size(); ++e) {
     if (rim_triangle_[e] < 0) continue;
+    const Aabb box = edgeBox(p_WV, feature_edges_[e]);
+    if (!nearAnotherPart(box, component_[feature_edges_[e][0]], part, reach)) continue;
     const Vec3 b0 = p_WV.col(feature_edges_[e][0]), b1 = p_WV.col(feature_edges_[e][1]);
-    const Aabb box{b0.cwiseMin(b1), b0.cwiseMax(b1)};
-    const int c = component_[feature_edges_[e][0]];
-    bool any = false;
-    for (int k = 0; k < component_count_ && !any; ++k) any = k != c && box.overlaps(part[k].inflated(reach));
-    if (!any) continue;
     const Triangle& tri = triangles_[rim_triangle_[e]];
     const TriangleGeom g = geomOf(tri, p_WV);
     if (degenerate(g)) continue;  // no wall normal: no face

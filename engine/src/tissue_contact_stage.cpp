@@ -102,6 +102,21 @@ void TissueContactStage::add(World::Impl& w, double dt) {
   out_.us = microsecondsSince(t0);
 }
 
+namespace {
+
+// One spring's forces as the solve applied them, -(k g w_j) n on each node, summed
+// over the slots before `first_vertex_slot` (the triangle, or edge a, or the rim
+// face's edge) and from it on (the vertex, or edge b).
+std::pair<Vec3, Vec3> sideForces(const tissue::ContactSpring& sp, const Points3& x, int first_vertex_slot) {
+  const double magnitude = sp.force(x);
+  Vec3 on_triangle = Vec3::Zero(), on_vertex = Vec3::Zero();
+  for (int j = 0; j < tissue::ContactSpring::kMaxNodes; ++j)
+    (j < first_vertex_slot ? on_triangle : on_vertex) -= (magnitude * sp.weights[j]) * sp.normal_W;
+  return {on_triangle, on_vertex};
+}
+
+}  // namespace
+
 void TissueContactStage::finish(World::Impl& w, bool stable) {
   out_.edge_normal_force = 0.0;
   out_.rim_normal_force = 0.0;
@@ -110,46 +125,24 @@ void TissueContactStage::finish(World::Impl& w, bool stable) {
   out_.normal_force = 0.0;
   out_.max_depth = 0.0;
   if (stable) {
-    for (std::size_t p = 0; p < pushing_.size(); ++p) {
-      const tissue::ContactSpring& sp = w.contact_springs[first_spring_ + p];
-      // Each node's force as the solve applied it, -(k g w_j) n.
-      const double magnitude = sp.force(w.state.x);
-      const Vec3 f_vertex = -(magnitude * sp.weights[3]) * sp.normal_W;
-      Vec3 f_triangle = Vec3::Zero();
-      for (int j = 0; j < 3; ++j) f_triangle -= (magnitude * sp.weights[j]) * sp.normal_W;
-      out_.on_vertices_W += f_vertex;
-      out_.on_triangles_W += f_triangle;
-      out_.normal_force += f_vertex.norm();
-      // The pair's own depth at the end of the step, both sides where they are now.
-      out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
-    }
-    // Edge pairs: edge b's side with the vertices, edge a's with the triangles.
-    for (std::size_t p = 0; p < edge_pushing_.size(); ++p) {
-      const tissue::ContactSpring& sp = w.contact_springs[first_spring_ + pushing_.size() + p];
-      const double magnitude = sp.force(w.state.x);
-      Vec3 f_a = Vec3::Zero(), f_b = Vec3::Zero();
-      for (int j = 0; j < 2; ++j) f_a -= (magnitude * sp.weights[j]) * sp.normal_W;
-      for (int j = 2; j < 4; ++j) f_b -= (magnitude * sp.weights[j]) * sp.normal_W;
-      out_.on_vertices_W += f_b;
-      out_.on_triangles_W += f_a;
-      out_.normal_force += f_b.norm();
-      out_.edge_normal_force += f_b.norm();
-      out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
-    }
-    // Rim pairs: the vertex's side with the vertices, the face's edge with the triangles.
-    const std::size_t first_rim = first_spring_ + pushing_.size() + edge_pushing_.size();
-    for (std::size_t p = 0; p < rim_pushing_.size(); ++p) {
-      const tissue::ContactSpring& sp = w.contact_springs[first_rim + p];
-      const double magnitude = sp.force(w.state.x);
-      const Vec3 f_vertex = magnitude * sp.normal_W;  // -(k g w_V) n with w_V = -1
-      Vec3 f_edge = Vec3::Zero();
-      for (int j = 0; j < 2; ++j) f_edge -= (magnitude * sp.weights[j]) * sp.normal_W;
-      out_.on_vertices_W += f_vertex;
-      out_.on_triangles_W += f_edge;
-      out_.normal_force += f_vertex.norm();
-      out_.rim_normal_force += f_vertex.norm();
-      out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
-    }
+    // The springs in add()'s order: vertex pairs (slot 3 the vertex), edge pairs
+    // (slots 2-3 edge b, with the vertices), rim pairs (slot 2 the vertex).
+    std::size_t next = first_spring_;
+    auto take = [&](std::size_t count, int first_vertex_slot, double* kind_force) {
+      for (std::size_t p = 0; p < count; ++p) {
+        const tissue::ContactSpring& sp = w.contact_springs[next++];
+        const auto [on_triangle, on_vertex] = sideForces(sp, w.state.x, first_vertex_slot);
+        out_.on_vertices_W += on_vertex;
+        out_.on_triangles_W += on_triangle;
+        out_.normal_force += on_vertex.norm();
+        if (kind_force) *kind_force += on_vertex.norm();
+        // The pair's own depth at the end of the step, both sides where they are now.
+        out_.max_depth = std::max(out_.max_depth, sp.gap(w.state.x));
+      }
+    };
+    take(pushing_.size(), 3, nullptr);
+    take(edge_pushing_.size(), 2, &out_.edge_normal_force);
+    take(rim_pushing_.size(), 2, &out_.rim_normal_force);
   }
   w.contact_springs.resize(first_spring_);
 }
