@@ -9,6 +9,7 @@
 #include <limits>
 #include <numeric>
 #include <queue>
+#include <span>
 
 namespace sutura::tissue {
 
@@ -18,19 +19,34 @@ using Clock = std::chrono::steady_clock;
 
 // Mesh adjacency with rest edge lengths, for geodesic (edge-path) distances.
 struct Adjacency {
-  std::vector<std::vector<std::pair<int, double>>> neighbours;
+  // Compressed rows (one counting pass, one fill): an incision rebuilds this for
+  // the whole wall, and one small vector per vertex cost ~75 us of that edit.
+  std::vector<int> start;                      // per vertex, into `entries`; one past the last at the end
+  std::vector<std::pair<int, double>> entries;  // (neighbour, rest length)
 
-  explicit Adjacency(const MassSpringModel& surface) : neighbours(surface.nodeCount()) {
+  explicit Adjacency(const MassSpringModel& surface) : start(surface.nodeCount() + 1, 0) {
     const SpringSet& s = surface.springs;
     for (int e = 0; e < s.size(); ++e) {
-      neighbours[s.i[e]].emplace_back(s.j[e], s.rest_length[e]);
-      neighbours[s.j[e]].emplace_back(s.i[e], s.rest_length[e]);
+      ++start[s.i[e] + 1];
+      ++start[s.j[e] + 1];
     }
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    entries.resize(static_cast<std::size_t>(start.back()));
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int e = 0; e < s.size(); ++e) {
+      entries[fill[s.i[e]]++] = {s.j[e], s.rest_length[e]};
+      entries[fill[s.j[e]]++] = {s.i[e], s.rest_length[e]};
+    }
+  }
+
+  int vertexCount() const { return static_cast<int>(start.size()) - 1; }
+  std::span<const std::pair<int, double>> of(int v) const {
+    return {entries.data() + start[v], static_cast<std::size_t>(start[v + 1] - start[v])};
   }
 
   // Dijkstra from every seed at once; vertices farther than `limit` stay at +inf.
   std::vector<double> distances(const std::vector<int>& seeds, double limit) const {
-    std::vector<double> d(neighbours.size(), std::numeric_limits<double>::infinity());
+    std::vector<double> d(static_cast<std::size_t>(vertexCount()), std::numeric_limits<double>::infinity());
     using Item = std::pair<double, int>;
     std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
     for (int s : seeds) {
@@ -41,7 +57,7 @@ struct Adjacency {
       const auto [dist, v] = queue.top();
       queue.pop();
       if (dist > d[v]) continue;
-      for (const auto& [w, len] : neighbours[v]) {
+      for (const auto& [w, len] : of(v)) {
         const double nd = dist + len;
         if (nd < d[w] && nd <= limit) {
           d[w] = nd;
@@ -288,16 +304,29 @@ struct LocalizedBody::Impl {
     }
   }
 
+  // Vertices bound alike (same segment and weight) share one rebuild frame.
+  // Sorted as contiguous keys and mode shapes made only with ovalisation: an
+  // incision regroups the whole wall, and this was ~90 us of that edit.
   void groupBindings() {
-    std::vector<int> order(surface.nodeCount());
-    std::iota(order.begin(), order.end(), 0);
-    auto key = [&](int v) { return std::make_pair(line.binding[v].segment, line.binding[v].weight); };
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return key(a) < key(b); });
-    binding_group.assign(surface.nodeCount(), -1);
+    struct Key {
+      int segment;
+      double weight;
+      int vertex;
+    };
+    const int n = surface.nodeCount();
+    std::vector<Key> keys(static_cast<std::size_t>(n));
+    for (int v = 0; v < n; ++v) keys[v] = {line.binding[v].segment, line.binding[v].weight, v};
+    auto same = [](const Key& a, const Key& b) { return a.segment == b.segment && a.weight == b.weight; };
+    std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) {
+      if (a.segment != b.segment) return a.segment < b.segment;
+      if (a.weight != b.weight) return a.weight < b.weight;
+      return a.vertex < b.vertex;
+    });
+    binding_group.assign(n, -1);
     group_vertex.clear();
-    for (std::size_t k = 0; k < order.size(); ++k) {
-      if (k == 0 || key(order[k]) != key(order[k - 1])) group_vertex.push_back(order[k]);
-      binding_group[order[k]] = static_cast<int>(group_vertex.size()) - 1;
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      if (k == 0 || !same(keys[k], keys[k - 1])) group_vertex.push_back(keys[k].vertex);
+      binding_group[keys[k].vertex] = static_cast<int>(group_vertex.size()) - 1;
     }
     group_rotation.resize(group_vertex.size());
     const auto groups = static_cast<Eigen::Index>(group_vertex.size());
@@ -305,8 +334,10 @@ struct LocalizedBody::Impl {
     group_velocity.resize(3, groups);
     group_amplitude.resize(3, groups);
     group_rate.resize(3, groups);
-    mode_shape.resize(surface.nodeCount());
-    for (int v = 0; v < surface.nodeCount(); ++v) mode_shape[v] = ovalisationShape(line.axis, line.binding[v].rest_offset);
+    mode_shape.resize(static_cast<std::size_t>(n));
+    if (modes) {
+      for (int v = 0; v < n; ++v) mode_shape[v] = ovalisationShape(line.axis, line.binding[v].rest_offset);
+    }
   }
 
   // The ovalisation displacement of vertex v in its section's rest frame.
@@ -638,7 +669,7 @@ struct LocalizedBody::Impl {
       while (!stack.empty()) {
         const int u = stack.back();
         stack.pop_back();
-        for (const auto& [w, len] : adjacency.neighbours[u]) {
+        for (const auto& [w, len] : adjacency.of(u)) {
           if (sys.in_region[w] && !seen[w]) {
             seen[w] = 1;
             stack.push_back(w);
@@ -893,7 +924,7 @@ struct LocalizedBody::Impl {
     for (int k = 0; k < active.region_count; ++k) {
       const int v = active.sub_vertex[k];
       bool on_boundary = false;
-      for (const auto& [w, len] : adjacency.neighbours[v]) on_boundary |= !active.in_region[w] && !surface.pinned[w];
+      for (const auto& [w, len] : adjacency.of(v)) on_boundary |= !active.in_region[w] && !surface.pinned[w];
       if (on_boundary) boundary = std::max(boundary, offset[v]);
     }
     const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > ldef.release_tolerance &&
