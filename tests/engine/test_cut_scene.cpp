@@ -66,12 +66,11 @@ struct CutRun {
 };
 
 // Steps the scene, checking after every step the invariants every cut must keep.
-CutRun runCut(const CutParams& p) {
-  World world = World::fromSceneJson(cutScene(p));
+CutRun runCut(World& world, double duration) {
   CutRun run;
   const double mass0 = world.totalMass();
   const int triangles0 = static_cast<int>(world.renderData().triangles->size());
-  const int steps = static_cast<int>(std::lround(p.duration / world.scene().time_step));
+  const int steps = static_cast<int>(std::lround(duration / world.scene().time_step));
   for (int k = 0; k < steps; ++k) {
     EXPECT_TRUE(world.step()) << "halted at step " << k;
     if (world.halted()) break;
@@ -106,6 +105,11 @@ CutRun runCut(const CutParams& p) {
   return run;
 }
 
+CutRun runCut(const CutParams& p) {
+  World world = World::fromSceneJson(cutScene(p));
+  return runCut(world, p.duration);
+}
+
 double maxToolY(const CutRun& r, int begin, int end) {
   double m = 0.0;
   for (int k = begin; k < end; ++k) m = std::max(m, r.samples[k].tool.y());
@@ -130,35 +134,38 @@ TEST(CutScene, BelowKNothingIsCut) {
 
 // Fig 7: the tension rises to K, fractures within one step, drops, a friction
 // plateau of F while the blade cuts through, nothing after it leaves; the vessel
-// ends in two pieces.
-TEST(CutScene, ForceCurveHasFig7Shape) {
-  CutParams p;
-  const CutRun r = runCut(p);
+// ends in two pieces. The blade moves until `moving_until` (s); a blade come to
+// rest in its cut gets no friction.
+void expectFig7Shape(const CutRun& r, double K, double F, double moving_until) {
   const int kf = r.fractureStep();
   ASSERT_GT(kf, 1);
   EXPECT_EQ(r.count(EventKind::kFracture), 1);
   EXPECT_EQ(r.count(EventKind::kSurfaceTension), 1);
   // Fracture on the first step T reaches K.
-  EXPECT_LT(r.samples[kf - 1].tension, p.K);
+  EXPECT_LT(r.samples[kf - 1].tension, K);
   const Event& fracture = *std::find_if(r.events.begin(), r.events.end(), [](const Event& e) { return e.kind == EventKind::kFracture; });
-  EXPECT_GE(fracture.force_W.norm(), p.K);
+  EXPECT_GE(fracture.force_W.norm(), K);
   // The peak of the tool force is K within one step's increment (the tool force is
   // the contacts' reaction, T the tissue's internal force: equal when quasi-static).
   const double peak = maxToolY(r, 0, kf + 1);
   const double increment = r.samples[kf - 1].tool.y() - r.samples[kf - 2].tool.y();
   std::printf("fracture at t = %.3f s: T %.6f N, peak tool force %.6f N, increment %.3g N\n", r.samples[kf].time,
               fracture.force_W.norm(), peak, increment);
-  EXPECT_NEAR(peak, p.K, std::abs(increment) + 0.02 * p.K);
+  EXPECT_NEAR(peak, K, std::abs(increment) + 0.02 * K);
   // A sharp drop: the next step carries less than half of it.
-  EXPECT_LT(r.samples[kf + 1].tool.y(), 0.5 * p.K);
+  EXPECT_LT(r.samples[kf + 1].tool.y(), 0.5 * K);
   // The friction plateau: while cutting, the friction part is F along the motion.
   int plateau = 0;
   double worst = 0.0;
   for (std::size_t k = kf + 2; k < r.samples.size(); ++k) {
     const Sample& s = r.samples[k];
     if (s.cut.phase != tissue::CutPhase::kFriction || s.friction.norm() == 0.0) continue;
+    if (s.time > moving_until + 1e-9) {
+      EXPECT_LT(s.friction.norm(), 1e-9 * F) << "at rest, t = " << s.time;
+      continue;
+    }
     ++plateau;
-    worst = std::max(worst, std::abs(s.friction.norm() - p.F) / p.F);
+    worst = std::max(worst, std::abs(s.friction.norm() - F) / F);
     EXPECT_GT(s.friction.y(), 0.0);  // on the blade, against its descent
   }
   std::printf("friction plateau: %d steps, worst |friction| error %.3g%%\n", plateau, 100 * worst);
@@ -171,12 +178,28 @@ TEST(CutScene, ForceCurveHasFig7Shape) {
   ASSERT_NE(exit, r.events.end());
   for (const Sample& s : r.samples) {
     if (s.time >= exit->time + 0.02) {
-      EXPECT_LT(s.tool.norm(), 0.01 * p.K) << "t = " << s.time;
+      EXPECT_LT(s.tool.norm(), 0.01 * K) << "t = " << s.time;
     }
   }
   // Mass over the whole run.
   EXPECT_NEAR(r.samples.back().mass, r.samples.front().mass, 1e-12 * r.samples.front().mass);
   EXPECT_GT(r.samples.back().vertices, r.samples.front().vertices);
+}
+
+TEST(CutScene, ForceCurveHasFig7Shape) {
+  CutParams p;
+  expectFig7Shape(runCut(p), p.K, p.F, p.t_end);
+}
+
+// The shipped hybrid cut scene (the default 1142-vertex vessel, fixed 3 mm
+// regions) cuts right across with the same curve.
+TEST(CutScene, ShippedHybridSceneHasFig7Shape) {
+  World world = World::fromSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut_hybrid.json");
+  ASSERT_TRUE(world.scene().cutting.has_value());
+  ASSERT_EQ(world.scene().tools.size(), 1u);
+  const double K = world.scene().cutting->fracture_threshold, F = world.scene().cutting->friction;
+  const double moving_until = world.scene().tools[0].keyframes.back().time;
+  expectFig7Shape(runCut(world, world.scene().duration), K, F, moving_until);
 }
 
 // No scripted curve can pass these: the peak follows K, the plateau follows F,

@@ -100,6 +100,7 @@ int Cutter::sideContacts(const BladeInput& blade, const std::vector<Triangle>& t
                          double stiffness, std::vector<ContactSpring>& out) {
   touching_lips_.clear();
   last_side_contacts_ = 0;
+  lips_beside_ = 0;
   if (phase_ != CutPhase::kFriction) return 0;
   const Vec3 n = blade.edge.normal_W.normalized();
   const Vec3 plane_point = blade.edge.end.p_WA;
@@ -127,6 +128,7 @@ int Cutter::sideContacts(const BladeInput& blade, const std::vector<Triangle>& t
     for (int k = 0; k < 3; ++k)
       if (k != normal_axis && std::abs(q[k]) > blade.blade.half_extents[k]) inside = false;
     if (!inside) continue;
+    if (std::abs(n.dot(x.col(v) - plane_point)) <= 2.0 * blade.half_thickness) ++lips_beside_;
     Vec3 centroid = Vec3::Zero();
     int count = 0;
     for (int t : incision_.vertex_triangles[v]) {
@@ -275,7 +277,7 @@ CutStep Cutter::afterSolve(const BladeInput& blade, std::span<const collision::C
     IncisionResult r = cut(sheets);
     const bool changed = r.changed;
     if (changed) out.edit = std::move(r);
-    if (touching == 0 && !changed) {
+    if (touching == 0 && lips_beside_ == 0 && !changed) {
       phase_ = CutPhase::kExited;
       events.push_back(makeEvent(time, EventKind::kExit, -1, Vec3::Zero(), "blade left the tissue"));
     }

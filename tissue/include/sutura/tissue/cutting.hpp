@@ -16,7 +16,11 @@
 //   incision along the sheet its edge swept; contacts on lip triangles become
 //   side contacts (normal from the blade face), and a friction force of
 //   magnitude F acts on the lips and, opposite, on the blade.
-// - Exit: a step with no contact and no cutting after the friction phase.
+// - Exit: a step after the friction phase with no contact, no cutting, and no
+//   lip vertex beside the blade (inside its outline, within a blade thickness
+//   of a face). A momentary gap between a lip and a face is not an exit: lips
+//   dragged down by the friction spring back onto the faces, and as ordinary
+//   contacts they would start a new interaction on the flat of the blade.
 //
 // The blade arrives as plain data (BladeInput), never a tool type. Units SI,
 // frame W.
@@ -107,7 +111,9 @@ class Cutter {
   // triangles' centroid: a lip just snapped onto the blade plane has its
   // triangles on one side). Gap = half thickness - distance to the blade plane.
   // Pieces under 12 vertices (slivers cut loose between two incisions) get none.
-  // Appended to `out`; returns how many have a positive gap at x.
+  // Appended to `out`; returns how many have a positive gap at x. Also counts
+  // the lip vertices beside the blade (inside the outline, within a blade
+  // thickness of a face) for the exit test of afterSolve.
   int sideContacts(const BladeInput& blade, const std::vector<Triangle>& triangles, const Points3& x, double stiffness,
                    std::vector<ContactSpring>& out);
 
@@ -126,10 +132,11 @@ class Cutter {
 
  private:
   bool onLip(const Triangle& t) const;
-  std::vector<int> touching_lips_;
+  std::vector<int> touching_lips_;      // this step's lip vertices with a positive side-contact gap
+  int lips_beside_ = 0;                 // this step's lip vertices beside the blade (sideContacts)
   std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts
   std::vector<CutSheet> sheets_;        // scratch of afterSolve: this step's sheets
-  std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece  // this step's lip vertices with a positive side-contact gap
+  std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece
   CuttingDef def_;
   SpringConstants constants_;
   IncisionState incision_;
