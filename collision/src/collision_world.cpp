@@ -77,7 +77,12 @@ double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::d
 using Bvh = fcl::BVHModel<fcl::AABBd>;
 // Spare tree vertices per patch: a cut re-points a patch's triangles onto at most a
 // few new (duplicated) vertices at a time; when they run out the patch is rebuilt.
-constexpr int kSpareSlots = 4;
+// A progressing cut adds about two per edit to the patches along it: with 4 slots
+// every other edit of cut_hybrid.json rebuilt a patch (remap 30-45 us against 5-10
+// us), with 8 none of its later edits does.
+constexpr int kSpareSlots = 8;
+// Changed triangles one patch can re-point in one call (more: it is rebuilt).
+constexpr int kRepointTriangles = 16;
 
 struct Patch {
   std::vector<int> triangles;  // global ids, ascending
@@ -668,7 +673,7 @@ bool CollisionWorld::Impl::repoint(Patch& patch, const std::vector<int>& changed
   struct Edit {
     int leaf, corner, local;
   };
-  Edit edits[3 * 8];
+  Edit edits[3 * kRepointTriangles];
   int n_edits = 0, slots = patch.free_slots;
   std::vector<int>& vs = patch.vertices;
   const int first_free = static_cast<int>(vs.size()) - patch.free_slots;
@@ -690,13 +695,13 @@ bool CollisionWorld::Impl::repoint(Patch& patch, const std::vector<int>& changed
         for (int a = 0; a < n_added; ++a)
           if (added[a].first == g) l = added[a].second;
         if (l < 0) {
-          if (slots == 0 || n_edits == 3 * 8) return false;
+          if (slots == 0 || n_edits == 3 * kRepointTriangles) return false;
           l = first_free + (patch.free_slots - slots);
           --slots;
           added[n_added++] = {g, l};
         }
       }
-      if (n_edits == 3 * 8) return false;
+      if (n_edits == 3 * kRepointTriangles) return false;
       edits[n_edits++] = {leaf, c, l};
     }
   }
