@@ -45,7 +45,7 @@ void validate(const CollisionWorldDef& def) {
 }
 
 ToolShape linearSweep(int tool_feature, const Shape& start_W, const Shape& end_W) {
-  return {tool_feature, end_W, sweptBounds(start_W, end_W)};
+  return {tool_feature, end_W, sweptBounds(start_W, end_W), {}};
 }
 
 ToolShape rigidSweep(int tool_feature, const Shape& shape_T, const Pose& X_WT0, const Pose& X_WT1) {
@@ -100,6 +100,13 @@ struct Patch {
   Aabb exact;                  // this step's box, fattened by the step's motion (computed on demand)
   std::uint64_t exact_at = 0;  // positions revision `exact` belongs to
 };
+
+void checkSkip(const ToolShape& tool, int i, std::size_t triangles) {
+  if (tool.skip_triangles.empty() || tool.skip_triangles.size() == triangles) return;
+  throw InputError("ToolShape[" + std::to_string(i) + "].skip_triangles",
+                   "has " + std::to_string(tool.skip_triangles.size()) + " entries, the mesh " +
+                       std::to_string(triangles) + " triangles");
+}
 
 void checkShape(const Shape& shape, int i) {
   const std::string where = "ToolShape[" + std::to_string(i) + "]";
@@ -484,6 +491,7 @@ void CollisionWorld::updateTools(std::span<const ToolShape> tools) {
   Impl& w = *impl_;
   for (int i = 0; i < static_cast<int>(tools.size()); ++i) {
     checkShape(tools[i].shape_W, i);
+    checkSkip(tools[i], i, w.triangles.size());
     const Aabb& s = tools[i].swept_W;
     if (!s.isFinite() || (s.lo.array() > s.hi.array()).any()) {
       throw InputError("ToolShape[" + std::to_string(i) + "].swept_W", "must be finite with lo <= hi");
@@ -536,6 +544,8 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
     }
     const Clock::time_point t0 = Clock::now();
     const Shape& shape = tools[tool].shape_W;
+    const std::span<const std::uint8_t> skip = tools[tool].skip_triangles;
+    checkSkip(tools[tool], tool, w.triangles.size());
     // The same query box as findContacts, so the candidates are the same triangles.
     Aabb q = boundsOf(shape);
     q.lo.array() -= margin;
@@ -566,6 +576,7 @@ void CollisionWorld::narrowPhase(std::span<const ToolShape> tools, const std::ve
         if (node.first_child < 0) {  // a leaf: BVNodeBase::isLeaf / primitiveId
           ++prof.fcl_candidates;
           const int t = patch.tree_triangles[-(node.first_child + 1)];
+          if (!skip.empty() && skip[t]) continue;
           const Triangle& tri = w.triangles[t];
           const Vec3 a = w.p_WV.col(tri[0]), b = w.p_WV.col(tri[1]), c = w.p_WV.col(tri[2]);
           const Vec3 lo = a.cwiseMin(b).cwiseMin(c), hi = a.cwiseMax(b).cwiseMax(c);

@@ -37,6 +37,13 @@ CuttingStage CuttingStage::make(World::Impl& w) {
   return stage;
 }
 
+void CuttingStage::skipOwned(World::Impl& w, std::vector<collision::ToolShape>& sweeps) {
+  const std::vector<std::uint8_t>& owned = cutter.ownedTriangles(w.mesh.triangles);
+  if (owned.empty()) return;
+  for (collision::ToolShape& s : sweeps)
+    if (s.tool_feature == slot) s.skip_triangles = owned;
+}
+
 void CuttingStage::prepare(World::Impl& w) {
   blade = bladeInput(w.tool_world->scalpelView(w.tool_slots[slot].id), w.scene.time_step);
   // Only the scalpel's contacts take part in the cut: moved to the end of the

@@ -5,6 +5,7 @@
 // that holds vertex ids (collision patches, the integrator's pattern, scratch).
 #pragma once
 
+#include <sutura/collision/collision_world.hpp>
 #include <sutura/engine/world.hpp>
 #include <sutura/tissue/cutting.hpp>
 
@@ -19,6 +20,9 @@ struct CuttingStage {
   CutReadout readout;
 
   static CuttingStage make(World::Impl& w);
+  // Before collision: the blade's shapes skip the triangles the cutter meets
+  // with its own side contacts (Cutter::ownedTriangles).
+  void skipOwned(World::Impl& w, std::vector<collision::ToolShape>& sweeps);
   // After collision, before the contact response.
   void prepare(World::Impl& w);
   // Before the solve, after the contact response: friction into f_ext.

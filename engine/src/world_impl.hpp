@@ -398,6 +398,7 @@ struct World::Impl {
         sweeps.push_back(collision::linearSweep(static_cast<int>(i), slot.shapes_W[k], end[k]));
       slot.shapes_W = std::move(end);
     }
+    if (cutting) cutting->skipOwned(*this, sweeps);
     collision_world->step(state.x, sweeps, collision_out);
   }
 

@@ -275,7 +275,7 @@ TEST(BroadPhase, FastToolTunnellingThroughTheWallIsPaired) {
   }
   // Without the sweep (end pose only), nothing pairs.
   CollisionOutput out;
-  const std::vector<ToolShape> end_only = {{0, Shape{end}, boundsOf(end)}};
+  const std::vector<ToolShape> end_only = {{0, Shape{end}, boundsOf(end), {}}};
   world.step(mesh.vertices, end_only, out);
   EXPECT_TRUE(out.pairs.empty());
 

@@ -140,6 +140,48 @@ TEST(CollisionWorld, ContactsEqualBruteForceAtKnownRadialDistances) {
   EXPECT_EQ(checked, 72);
 }
 
+// A shape's skipped triangles: exactly brute force's contacts less those, for that
+// shape only; another shape over the same triangles still meets them. A mask of
+// the wrong size is refused, naming the field.
+TEST(CollisionWorld, SkippedTrianglesAreLeftOutForThatShapeOnly) {
+  const tissue::TriangleMesh mesh = tissue::makeVessel();
+  CollisionWorldDef def;
+  def.margin = 0.3e-3;
+  CollisionWorld world(mesh.vertices, mesh.triangles, def);
+  const Vec3 radial(0, 1, 0);
+  const double bh = 0.15e-3;
+  const Box b = blade((kR - 0.05e-3 + bh) * radial + Vec3(0, 0, 30.2e-3), Vec3(0, 0, 1), radial);
+  const std::vector<Contact> all = bruteForce(b, 0, mesh.vertices, mesh.triangles, def.margin);
+  ASSERT_GE(all.size(), 8u);
+  // Every other contact triangle skipped.
+  std::vector<std::uint8_t> skip(mesh.triangles.size(), 0);
+  std::vector<Contact> kept;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (i % 2 == 0) {
+      skip[all[i].triangle] = 1;
+    } else {
+      kept.push_back(all[i]);
+      kept.back().tool_feature = 0;
+    }
+  }
+  std::vector<ToolShape> tools = {still(0, b), still(1, b)};
+  tools[0].skip_triangles = skip;
+  CollisionOutput out;
+  world.step(mesh.vertices, tools, out);
+  expectSame(ofTool(out.contacts, 0), kept, "skipping shape");
+  expectSame(ofTool(out.contacts, 1), bruteForce(b, 1, mesh.vertices, mesh.triangles, def.margin), "other shape");
+  for (const Contact& c : ofTool(out.contacts, 0)) EXPECT_EQ(skip[c.triangle], 0);
+
+  std::vector<std::uint8_t> short_mask(mesh.triangles.size() - 1, 0);
+  tools[0].skip_triangles = short_mask;
+  try {
+    world.step(mesh.vertices, tools, out);
+    ADD_FAILURE() << "a short mask was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "ToolShape[0].skip_triangles");
+  }
+}
+
 // A deforming wall (breathing plus noise) and moving tools over many steps: the
 // patch boxes and FCL trees are refit and the results stay equal to brute force.
 TEST(CollisionWorld, DeformingMeshStaysEqualToBruteForce) {
@@ -714,18 +756,18 @@ TEST(CollisionWorld, DegenerateInputThrows) {
   // Non-finite tool poses, even far from the mesh.
   Box b = blade(Vec3(0, 0, 100e-3), Vec3(0, 0, 1), Vec3(1, 0, 0));
   b.X_WB.p_WT.x() = inf;
-  std::vector<ToolShape> tools = {{0, Shape{b}, Aabb{Vec3::Zero(), Vec3::Ones()}}};
+  std::vector<ToolShape> tools = {{0, Shape{b}, Aabb{Vec3::Zero(), Vec3::Ones()}, {}}};
   try {
     world.step(mesh.vertices, tools, out);
     ADD_FAILURE() << "no throw";
   } catch (const InputError& e) {
     EXPECT_EQ(e.where(), "ToolShape[0].Box::X_WB");
   }
-  tools = {{0, Shape{Sphere{Vec3(nan, 0, 0), 1e-3}}, Aabb{Vec3::Zero(), Vec3::Ones()}}};
+  tools = {{0, Shape{Sphere{Vec3(nan, 0, 0), 1e-3}}, Aabb{Vec3::Zero(), Vec3::Ones()}, {}}};
   EXPECT_THROW(world.step(mesh.vertices, tools, out), InputError);
-  tools = {{0, Shape{Sphere{Vec3::Zero(), 1e-3}}, Aabb{Vec3::Zero(), Vec3(nan, 0, 0)}}};
+  tools = {{0, Shape{Sphere{Vec3::Zero(), 1e-3}}, Aabb{Vec3::Zero(), Vec3(nan, 0, 0)}, {}}};
   EXPECT_THROW(world.step(mesh.vertices, tools, out), InputError);
-  tools = {{0, Shape{Capsule{Vec3::Zero(), Vec3::Ones(), -1e-3}}, Aabb{Vec3::Zero(), Vec3::Ones()}}};
+  tools = {{0, Shape{Capsule{Vec3::Zero(), Vec3::Ones(), -1e-3}}, Aabb{Vec3::Zero(), Vec3::Ones()}, {}}};
   EXPECT_THROW(world.step(mesh.vertices, tools, out), InputError);
   Pose nan_pose;
   nan_pose.R_WT.coeffs()(0) = nan;

@@ -158,5 +158,54 @@ TEST(Cutter, ALipOnAFaceIsASideContact) {
   EXPECT_EQ(cutter.phase(), CutPhase::kFriction);
 }
 
+// The triangles whose blade contacts the friction phase drops whatever their
+// normal: every triangle on a lip, and those around a crack tip; none before
+// the fracture. Every contact prepareContacts keeps lies outside them.
+TEST(Cutter, OwnedTrianglesAreTheLipsAndTheTipsFans) {
+  Bench b;
+  const std::vector<collision::Contact> contacts = b.press();
+  const std::vector<int> pushed = nodesOf(b.mesh, contacts);
+  for (int v : pushed) b.state.x(1, v) -= 20e-6;
+  CuttingDef def;
+  def.fracture_threshold = 0.5 * surfaceTension(b.model, b.state.x, b.state.v, pushed).magnitude;
+  Cutter cutter(b.mesh, b.model, springConstants(b.material, b.mapping), def);
+  EXPECT_TRUE(cutter.ownedTriangles(b.mesh.triangles).empty());
+  std::vector<Event> events;
+  cutter.afterSolve(b.blade, contacts, 0.001, b.mesh, b.model, b.state, events);
+  ASSERT_EQ(cutter.phase(), CutPhase::kFriction);
+  const std::vector<std::uint8_t> owned = cutter.ownedTriangles(b.mesh.triangles);
+  ASSERT_EQ(owned.size(), b.mesh.triangles.size());
+  const IncisionState& inc = cutter.incision();
+  std::vector<std::uint8_t> near(inc.on_cut.size(), 0);
+  for (int tip : inc.tips) {
+    near[tip] = 1;
+    for (int t : inc.vertex_triangles[tip])
+      for (int v : b.mesh.triangles[t]) near[v] = 1;
+  }
+  int lips = 0, count = 0;
+  for (std::size_t t = 0; t < owned.size(); ++t) {
+    const Triangle& tri = b.mesh.triangles[t];
+    const bool lip = inc.on_cut[tri[0]] || inc.on_cut[tri[1]] || inc.on_cut[tri[2]];
+    const bool tip = near[tri[0]] || near[tri[1]] || near[tri[2]];
+    EXPECT_EQ(owned[t] != 0, lip || tip) << "triangle " << t;
+    lips += lip;
+    count += owned[t] != 0;
+  }
+  EXPECT_GT(lips, 0);
+  EXPECT_LT(count, static_cast<int>(owned.size()) / 10);  // the cut's neighbourhood, not the wall
+  // Contacts on every triangle: the kept ones are all outside the mask.
+  std::vector<collision::Contact> all;
+  for (int t = 0; t < b.mesh.triangleCount(); ++t) {
+    collision::Contact c;
+    c.triangle = t;
+    c.normal_W = Vec3::UnitY();  // off the blade normal: not a face contact
+    c.depth = 1e-5;
+    all.push_back(c);
+  }
+  cutter.prepareContacts(b.blade, b.mesh.triangles, all);
+  EXPECT_EQ(static_cast<int>(all.size()), b.mesh.triangleCount() - count);
+  for (const collision::Contact& c : all) EXPECT_EQ(owned[c.triangle], 0) << "triangle " << c.triangle;
+}
+
 }  // namespace
 }  // namespace sutura::tissue

@@ -80,6 +80,15 @@ void Cutter::prepareContacts(const BladeInput& blade, const std::vector<Triangle
   // not pressing: the crack runs ahead of the edge there, which the node
   // snapping can only follow one vertex at a time. Letting the edge push that
   // wall would make it stick and slip, with peaks over K between snaps.
+  markNearTips(triangles);
+  const Vec3 n = blade.edge.normal_W.normalized();
+  std::erase_if(contacts, [&](const collision::Contact& c) {
+    const Triangle& t = triangles[c.triangle];
+    return onLip(t) || nearTip(t) || std::abs(c.normal_W.dot(n)) > 0.5;
+  });
+}
+
+void Cutter::markNearTips(const std::vector<Triangle>& triangles) {
   std::vector<std::uint8_t>& near = near_tip_;
   near.assign(incision_.on_cut.size(), 0);
   for (int tip : incision_.tips) {
@@ -88,12 +97,20 @@ void Cutter::prepareContacts(const BladeInput& blade, const std::vector<Triangle
     for (int t : incision_.vertex_triangles[tip])
       for (int v : triangles[t]) near[v] = 1;
   }
-  auto nearTip = [&](const Triangle& t) { return near[t[0]] || near[t[1]] || near[t[2]]; };
-  const Vec3 n = blade.edge.normal_W.normalized();
-  std::erase_if(contacts, [&](const collision::Contact& c) {
-    const Triangle& t = triangles[c.triangle];
-    return onLip(t) || nearTip(t) || std::abs(c.normal_W.dot(n)) > 0.5;
-  });
+}
+
+const std::vector<std::uint8_t>& Cutter::ownedTriangles(const std::vector<Triangle>& triangles) {
+  owned_.clear();
+  if (phase_ != CutPhase::kFriction) return owned_;
+  const int n = static_cast<int>(incision_.on_cut.size());
+  for (std::size_t t = 0; t < triangles.size(); ++t) {
+    for (int v : triangles[t])
+      if (v < 0 || v >= n) throw InputError("triangle " + std::to_string(t), "vertex index out of range");
+  }
+  markNearTips(triangles);
+  owned_.resize(triangles.size());
+  for (std::size_t t = 0; t < triangles.size(); ++t) owned_[t] = onLip(triangles[t]) || nearTip(triangles[t]);
+  return owned_;
 }
 
 int Cutter::sideContacts(const BladeInput& blade, const std::vector<Triangle>& triangles, const Points3& x,

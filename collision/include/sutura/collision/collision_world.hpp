@@ -10,7 +10,8 @@
 //
 // Conventions: metres, world frame W; triangles counter-clockwise from outside.
 // Contacts follow contact.hpp and are the same, bit for bit, as findContacts() in
-// mesh_contact.hpp on the whole mesh with the end-of-step shape and the same margin.
+// mesh_contact.hpp on the whole mesh with the end-of-step shape and the same margin
+// (less the triangles a shape skips, ToolShape::skip_triangles).
 #pragma once
 
 #include <sutura/collision/broad_phase.hpp>
@@ -42,6 +43,12 @@ struct ToolShape {
   int tool_feature = 0;  // copied into Contact::tool_feature
   Shape shape_W;         // at the end of the step
   Aabb swept_W;          // contains the shape at every instant of the step
+  // Triangles this shape is not tested against (nonzero entry: skipped), one entry
+  // per mesh triangle; empty: none. For triangles the caller meets another way:
+  // a blade in its cut meets the lips with the cutter's side contacts, and their
+  // kernels were most of the collision stage while cutting. Viewed, not copied:
+  // it must stay valid for the step() call.
+  std::span<const std::uint8_t> skip_triangles;
 };
 // Convenience: a shape moving with linearly interpolated points (see sweptBounds).
 ToolShape linearSweep(int tool_feature, const Shape& start_W, const Shape& end_W);

@@ -104,6 +104,14 @@ class Cutter {
   void prepareContacts(const BladeInput& blade, const std::vector<Triangle>& triangles,
                        std::vector<collision::Contact>& contacts);
 
+  // Friction phase: the triangles whose blade contacts prepareContacts drops
+  // whatever their normal (on a lip, or within two rings of a crack tip), one
+  // entry per triangle (nonzero: dropped); empty in the other phases. The engine
+  // hands it to the collision stage as the blade's skip mask, so their kernels
+  // are not run: they were about 31 a step on cut_hybrid.json, all dropped.
+  // Valid until the next call.
+  const std::vector<std::uint8_t>& ownedTriangles(const std::vector<Triangle>& triangles);
+
   // Friction phase: one side contact per lip vertex (a vertex on a cut, crack
   // tips excepted: they are not split and sit on the edge) inside
   // the blade's outline, a ContactSpring of the given stiffness pushing it
@@ -132,9 +140,13 @@ class Cutter {
 
  private:
   bool onLip(const Triangle& t) const;
+  // near_tip_ for this step: each crack tip and its fan's vertices.
+  void markNearTips(const std::vector<Triangle>& triangles);
+  bool nearTip(const Triangle& t) const { return near_tip_[t[0]] || near_tip_[t[1]] || near_tip_[t[2]]; }
   std::vector<int> touching_lips_;      // this step's lip vertices with a positive side-contact gap
   int lips_beside_ = 0;                 // this step's lip vertices beside the blade (sideContacts)
-  std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts
+  std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts and ownedTriangles
+  std::vector<std::uint8_t> owned_;     // ownedTriangles' answer
   std::vector<CutSheet> sheets_;        // scratch of afterSolve: this step's sheets
   std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece
   CuttingDef def_;
