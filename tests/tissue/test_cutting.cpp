@@ -95,23 +95,37 @@ void placeLips(const Cutter& cutter, const TriangleMesh& mesh, const BladeInput&
     if (on_cut[v]) x(2, v) = z + side[v] * distance;
 }
 
-TEST(Cutter, ALipBesideTheBladeKeepsItInItsCutAGapDoesNot) {
-  Bench b;
+// The press of Bench::press with its nodes 20 um down, so the springs leaving
+// them carry a tension T, and K = T / 2: the cutter's first afterSolve
+// fractures the wall and enters the friction phase.
+struct Fractured {
+  Cutter cutter;
+  CutStep fracture;
+  std::vector<Event> events;
+};
+Fractured fracture(Bench& b) {
   const std::vector<collision::Contact> contacts = b.press();
-  ASSERT_GE(contacts.size(), 2u);
-  // The pressed nodes 20 um down: the springs leaving them carry the tension.
+  EXPECT_GE(contacts.size(), 2u);
   const std::vector<int> pushed = nodesOf(b.mesh, contacts);
   for (int v : pushed) b.state.x(1, v) -= 20e-6;
   const double T = surfaceTension(b.model, b.state.x, b.state.v, pushed).magnitude;
-  ASSERT_GT(T, 0.0);
+  EXPECT_GT(T, 0.0);
   CuttingDef def;
   def.fracture_threshold = 0.5 * T;
-  Cutter cutter(b.mesh, b.model, springConstants(b.material, b.mapping), def);
-  std::vector<Event> events;
-  const CutStep fracture = cutter.afterSolve(b.blade, contacts, 0.001, b.mesh, b.model, b.state, events);
+  Fractured f{Cutter(b.mesh, b.model, springConstants(b.material, b.mapping), def), {}, {}};
+  EXPECT_TRUE(f.cutter.ownedTriangles(b.mesh.triangles).empty());  // nothing owned before the fracture
+  f.fracture = f.cutter.afterSolve(b.blade, contacts, 0.001, b.mesh, b.model, b.state, f.events);
+  return f;
+}
+
+TEST(Cutter, ALipBesideTheBladeKeepsItInItsCutAGapDoesNot) {
+  Bench b;
+  Fractured f = fracture(b);
+  Cutter& cutter = f.cutter;
+  std::vector<Event>& events = f.events;
   ASSERT_EQ(cutter.phase(), CutPhase::kFriction);
-  ASSERT_TRUE(fracture.edit.has_value());
-  ASSERT_GT(fracture.edit->duplicates.size(), 0u);
+  ASSERT_TRUE(f.fracture.edit.has_value());
+  ASSERT_GT(f.fracture.edit->duplicates.size(), 0u);
 
   // Lips 1.5 half thicknesses off the mid-plane: clear of the faces (no side
   // contact pushes), but beside the blade: still in its cut.
@@ -135,14 +149,9 @@ TEST(Cutter, ALipBesideTheBladeKeepsItInItsCutAGapDoesNot) {
 // A lip pressed onto a face is a side contact: the blade stays in its cut.
 TEST(Cutter, ALipOnAFaceIsASideContact) {
   Bench b;
-  const std::vector<collision::Contact> contacts = b.press();
-  const std::vector<int> pushed = nodesOf(b.mesh, contacts);
-  for (int v : pushed) b.state.x(1, v) -= 20e-6;
-  CuttingDef def;
-  def.fracture_threshold = 0.5 * surfaceTension(b.model, b.state.x, b.state.v, pushed).magnitude;
-  Cutter cutter(b.mesh, b.model, springConstants(b.material, b.mapping), def);
-  std::vector<Event> events;
-  cutter.afterSolve(b.blade, contacts, 0.001, b.mesh, b.model, b.state, events);
+  Fractured f = fracture(b);
+  Cutter& cutter = f.cutter;
+  std::vector<Event>& events = f.events;
   ASSERT_EQ(cutter.phase(), CutPhase::kFriction);
   placeLips(cutter, b.mesh, b.blade, 0.5 * b.blade.half_thickness, b.state.x);
   std::vector<ContactSpring> springs;
@@ -163,15 +172,8 @@ TEST(Cutter, ALipOnAFaceIsASideContact) {
 // the fracture. Every contact prepareContacts keeps lies outside them.
 TEST(Cutter, OwnedTrianglesAreTheLipsAndTheTipsFans) {
   Bench b;
-  const std::vector<collision::Contact> contacts = b.press();
-  const std::vector<int> pushed = nodesOf(b.mesh, contacts);
-  for (int v : pushed) b.state.x(1, v) -= 20e-6;
-  CuttingDef def;
-  def.fracture_threshold = 0.5 * surfaceTension(b.model, b.state.x, b.state.v, pushed).magnitude;
-  Cutter cutter(b.mesh, b.model, springConstants(b.material, b.mapping), def);
-  EXPECT_TRUE(cutter.ownedTriangles(b.mesh.triangles).empty());
-  std::vector<Event> events;
-  cutter.afterSolve(b.blade, contacts, 0.001, b.mesh, b.model, b.state, events);
+  Fractured f = fracture(b);
+  Cutter& cutter = f.cutter;
   ASSERT_EQ(cutter.phase(), CutPhase::kFriction);
   const std::vector<std::uint8_t> owned = cutter.ownedTriangles(b.mesh.triangles);
   ASSERT_EQ(owned.size(), b.mesh.triangles.size());

@@ -80,11 +80,10 @@ void Cutter::prepareContacts(const BladeInput& blade, const std::vector<Triangle
   // not pressing: the crack runs ahead of the edge there, which the node
   // snapping can only follow one vertex at a time. Letting the edge push that
   // wall would make it stick and slip, with peaks over K between snaps.
-  markNearTips(triangles);
+  const std::vector<std::uint8_t>& owned = ownedTriangles(triangles);
   const Vec3 n = blade.edge.normal_W.normalized();
   std::erase_if(contacts, [&](const collision::Contact& c) {
-    const Triangle& t = triangles[c.triangle];
-    return onLip(t) || nearTip(t) || std::abs(c.normal_W.dot(n)) > 0.5;
+    return owned[c.triangle] || std::abs(c.normal_W.dot(n)) > 0.5;
   });
 }
 
@@ -100,8 +99,14 @@ void Cutter::markNearTips(const std::vector<Triangle>& triangles) {
 }
 
 const std::vector<std::uint8_t>& Cutter::ownedTriangles(const std::vector<Triangle>& triangles) {
+  if (phase_ != CutPhase::kFriction) {
+    owned_.clear();
+    return owned_;
+  }
+  // Made once a step, by whichever of the engine (before collision) and
+  // prepareContacts (after it) asks first; afterSolve drops it.
+  if (!owned_.empty() && owned_.size() == triangles.size()) return owned_;
   owned_.clear();
-  if (phase_ != CutPhase::kFriction) return owned_;
   const int n = static_cast<int>(incision_.on_cut.size());
   for (std::size_t t = 0; t < triangles.size(); ++t) {
     for (int v : triangles[t])
@@ -190,6 +195,7 @@ CutStep Cutter::afterSolve(const BladeInput& blade, std::span<const collision::C
                            TriangleMesh& mesh, MassSpringModel& model, MassSpringState& state,
                            std::vector<Event>& events) {
   CutStep out;
+  owned_.clear();  // the step's owned triangles; this call may cut and change them
   out.friction_on_tissue_W = last_friction_W_;
   out.side_contacts = last_side_contacts_;
   // The nodes the blade pushes (side contacts excluded) and how deep it is.

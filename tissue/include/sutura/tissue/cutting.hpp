@@ -109,7 +109,8 @@ class Cutter {
   // entry per triangle (nonzero: dropped); empty in the other phases. The engine
   // hands it to the collision stage as the blade's skip mask, so their kernels
   // are not run: they were about 31 a step on cut_hybrid.json, all dropped.
-  // Valid until the next call.
+  // Made once a step (prepareContacts asks for it too) and dropped by
+  // afterSolve; valid until then.
   const std::vector<std::uint8_t>& ownedTriangles(const std::vector<Triangle>& triangles);
 
   // Friction phase: one side contact per lip vertex (a vertex on a cut, crack
@@ -145,8 +146,8 @@ class Cutter {
   bool nearTip(const Triangle& t) const { return near_tip_[t[0]] || near_tip_[t[1]] || near_tip_[t[2]]; }
   std::vector<int> touching_lips_;      // this step's lip vertices with a positive side-contact gap
   int lips_beside_ = 0;                 // this step's lip vertices beside the blade (sideContacts)
-  std::vector<std::uint8_t> near_tip_;  // scratch of prepareContacts and ownedTriangles
-  std::vector<std::uint8_t> owned_;     // ownedTriangles' answer
+  std::vector<std::uint8_t> near_tip_;  // scratch of ownedTriangles
+  std::vector<std::uint8_t> owned_;     // ownedTriangles' answer for this step (empty: not made)
   std::vector<CutSheet> sheets_;        // scratch of afterSolve: this step's sheets
   std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece
   CuttingDef def_;
