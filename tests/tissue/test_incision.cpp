@@ -232,7 +232,19 @@ void checkInvariants(const Tissue& t, const IncisionResult& r, int old_vertex_co
     EXPECT_FALSE(hinge_keys.contains(key(lip[0], lip[1])));
   }
 
-  // Remap contract.
+  // Remap contract: the tables come with an edit; a call that changed nothing
+  // carries none (and no component labels), so no holder of ids remaps for it.
+  if (!r.changed) {
+    EXPECT_TRUE(r.remap.vertex_new_of_old.empty());
+    EXPECT_TRUE(r.remap.triangle_new_of_old.empty());
+    EXPECT_TRUE(r.remap.changed_triangles.empty());
+    EXPECT_TRUE(r.component.empty());
+    EXPECT_EQ(n, old_vertex_count);
+    std::vector<int> label;
+    EXPECT_EQ(r.component_count, connectedComponents(n, mesh.triangles, label));
+    boundary = boundaryLoops(mesh, label);
+    return;
+  }
   EXPECT_EQ(static_cast<int>(r.remap.vertex_new_of_old.size()), old_vertex_count);
   for (int v = 0; v < old_vertex_count; ++v) EXPECT_EQ(r.remap.vertex_new_of_old[v], v);
   EXPECT_EQ(static_cast<int>(r.remap.triangle_new_of_old.size()), t.triangles0);

@@ -55,6 +55,12 @@ double minAngleDeg(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
   return kRadToDeg * std::atan2(u.cross(w).norm(), u.dot(w));
 }
 
+// 0 * d is 0 (or -0) for every finite d and NaN for an infinity or a NaN, so
+// the sum is 0 exactly when every coefficient is finite: Eigen's sum is a
+// packet reduction, where allFinite's short-circuit loop was a fifth of a call
+// that cuts nothing.
+bool anyNonFinite(const Points3& m) { return !((m.array() * 0.0).sum() == 0.0); }
+
 void requireFinite(const Vec3& p, const char* where) {
   if (!p.allFinite()) throw InputError(where, "non-finite coordinate");
 }
@@ -301,13 +307,15 @@ void Editor::findCrossings(std::span<const CutSheet> sheets) {
   // and a byte AND per triangle instead of a box per triangle.
   std::vector<std::uint8_t>& code = outcode_;
   code.resize(x.cols());
-  for (Eigen::Index v = 0; v < x.cols(); ++v) {
-    std::uint8_t c = 0;
-    for (int d = 0; d < 3; ++d) {
-      c |= static_cast<std::uint8_t>((x(d, v) < lo[d]) << (2 * d));
-      c |= static_cast<std::uint8_t>((x(d, v) > hi[d]) << (2 * d + 1));
-    }
-    code[v] = c;
+  // On the raw column-major data with the bounds in locals: the cutter asks
+  // every friction step, and through Eigen's indexing this pass was most of a
+  // step that cuts nothing.
+  const double *px = x.data(), lx = lo.x(), ly = lo.y(), lz = lo.z(), hx = hi.x(), hy = hi.y(), hz = hi.z();
+  const Eigen::Index nv = x.cols();
+  for (Eigen::Index v = 0; v < nv; ++v) {
+    const double* q = px + 3 * v;
+    code[v] = static_cast<std::uint8_t>((q[0] < lx) | (q[0] > hx) << 1 | (q[1] < ly) << 2 | (q[1] > hy) << 3 |
+                                        (q[2] < lz) << 4 | (q[2] > hz) << 5);
   }
   for (int t = 0; t < mesh_.triangleCount(); ++t) {
     const Triangle& tri = mesh_.triangles[t];
@@ -957,10 +965,6 @@ void Editor::split(const std::vector<std::uint64_t>& cut) {
 
 IncisionResult Editor::run(std::span<const CutSheet> sheets) {
   const int n_old = mesh_.vertexCount();
-  result_.remap.vertex_new_of_old.resize(n_old);
-  std::iota(result_.remap.vertex_new_of_old.begin(), result_.remap.vertex_new_of_old.end(), 0);
-  result_.remap.triangle_new_of_old.resize(mesh_.triangles.size());
-  std::iota(result_.remap.triangle_new_of_old.begin(), result_.remap.triangle_new_of_old.end(), 0);
 
   // Stamps: stamp = "this call" for vertices, springs, hinges and sheet
   // triangles; stamp + 1 = touched triangle. Two values per call.
@@ -1117,6 +1121,15 @@ IncisionResult Editor::run(std::span<const CutSheet> sheets) {
   }
   result_.topology_version = inc_.topology_version;
   result_.component_count = inc_.component_count;
+  if (!result_.changed) return std::move(result_);
+  // The tables only an edit needs: old ids are kept (copies are appended,
+  // triangles keep their ids), so both maps are the identity over the old
+  // range. The cutter asks every friction step, and most steps cut nothing:
+  // these O(vertices) copies are made only for an edit.
+  result_.remap.vertex_new_of_old.resize(n_old);
+  std::iota(result_.remap.vertex_new_of_old.begin(), result_.remap.vertex_new_of_old.end(), 0);
+  result_.remap.triangle_new_of_old.resize(mesh_.triangles.size());
+  std::iota(result_.remap.triangle_new_of_old.begin(), result_.remap.triangle_new_of_old.end(), 0);
   result_.component = inc_.component;
 
   result_.min_angle_deg = kInf;
@@ -1266,7 +1279,7 @@ IncisionResult applyIncision(std::span<const CutSheet> sheets, const SpringConst
   validate(def);
   checkSizes(mesh, model, state, incision);
   for (const auto& [field, m] : {std::pair{"MassSpringState::x", &state.x}, std::pair{"MassSpringState::v", &state.v}}) {
-    if (m->allFinite()) continue;
+    if (!anyNonFinite(*m)) continue;  // the loop below only names the column
     for (Eigen::Index i = 0; i < m->cols(); ++i) {
       if (!m->col(i).allFinite()) throw InputError(field, "column " + std::to_string(i) + " is not finite");
     }

@@ -140,13 +140,12 @@ class Cutter {
                      TriangleMesh& mesh, MassSpringModel& model, MassSpringState& state, std::vector<Event>& events);
 
  private:
-  bool onLip(const Triangle& t) const;
-  // near_tip_ for this step: each crack tip and its fan's vertices.
-  void markNearTips(const std::vector<Triangle>& triangles);
-  bool nearTip(const Triangle& t) const { return near_tip_[t[0]] || near_tip_[t[1]] || near_tip_[t[2]]; }
+  // owner_vertex_ for this step: every vertex on a cut (a lip or a tip), and
+  // each crack tip's fan; a triangle with one of them is the cutter's.
+  void markOwnerVertices(const std::vector<Triangle>& triangles);
   std::vector<int> touching_lips_;      // this step's lip vertices with a positive side-contact gap
   int lips_beside_ = 0;                 // this step's lip vertices beside the blade (sideContacts)
-  std::vector<std::uint8_t> near_tip_;  // scratch of ownedTriangles
+  std::vector<std::uint8_t> owner_vertex_;  // scratch of ownedTriangles
   std::vector<std::uint8_t> owned_;     // ownedTriangles' answer for this step (empty: not made)
   std::vector<CutSheet> sheets_;        // scratch of afterSolve: this step's sheets
   std::vector<int> piece_size_;         // scratch of sideContacts: vertices per connected piece

@@ -114,7 +114,7 @@ struct IncisionResult {
   // Old vertex -> new id: every old vertex keeps its id (a duplicated vertex
   // keeps it for its first wedge); copies are appended after the old vertices.
   // Triangle ids are kept; changed_triangles lists (ascending) every triangle
-  // whose vertex list changed (split or flipped).
+  // whose vertex list changed (split or flipped). Empty when nothing changed.
   collision::TopologyRemap remap;
   std::vector<int> snapped;                       // vertices moved onto the sheet
   std::vector<std::pair<int, int>> duplicates;    // (copy, original)
@@ -132,7 +132,7 @@ struct IncisionResult {
   double elastic_energy_before_snap = 0.0;  // J, when IncisionDef::report_total_energy
   double elastic_energy_after_snap = 0.0;   // J, idem
   int component_count = 1;
-  std::vector<int> component;  // per vertex, after the edit
+  std::vector<int> component;  // per vertex, after the edit; empty when nothing changed
 };
 
 // Cuts the deformed surface (positions state.x) along the sheet: snaps a
