@@ -2,7 +2,7 @@
 // topology edit's own cost, beside an in-run unit (one explicit force pass over
 // the same vessel's surface model). Prints a markdown table and writes it to
 // docs/results/cut.md. Usage: bench_cut [--runs N] [scene.json ...] (default: 3 runs of
-// assets/scenes/cut.json and cut_hybrid.json). Only the default scene list writes
+// assets/scenes/cut.json, the hybrid cut scene, and cut_surface.json, its surface-model baseline). Only the default scene list writes
 // docs/results/cut.md; a run on other scenes prints its tables and leaves the file alone.
 #include <sutura/engine/scene.hpp>
 #include <sutura/engine/world.hpp>
@@ -83,16 +83,25 @@ SceneRun runScene(const SceneDef& scene) {
   Row edit{"the edit itself (snap, split, springs)", {}};
   Row remap{"collision remap after an edit", {}};
   Row rebuild{"solver update after an edit (surface: new integrator; LR/hybrid: applyIncision)", {}};
+  Row edit_with_remap{"the edit with its collision updates (edit + remap, per edit)", {}};
+  // The targets' two classes: every frame of the blade's interaction (from the
+  // first press to the exit: surface tension, fracture, friction, edits and
+  // the frames after them), and every other frame.
+  Row interacting{"frame while cutting (surface tension to exit, edits included)", {}};
   const auto steps = static_cast<long>(std::lround(scene.duration / scene.time_step));
   bool edited_last = false;
   for (long k = 0; k < steps && world.step(); ++k) {
     const double us = world.lastProfile().total_us;
     const CutReadout c = world.cutting();
+    const bool in_interaction = c.edited_this_step || edited_last || c.phase == tissue::CutPhase::kFriction ||
+                                c.phase == tissue::CutPhase::kSurfaceTension;
+    if (in_interaction) interacting.v.push_back(us);
     if (c.edited_this_step) {
       edit_frames.v.push_back(us);
       edit.v.push_back(c.edit_us);
       remap.v.push_back(c.collision_remap_us);
       rebuild.v.push_back(c.solver_rebuild_us);
+      edit_with_remap.v.push_back(c.edit_us + c.collision_remap_us);
     } else if (edited_last) {
       after_edit.v.push_back(us);
     } else if (c.phase == tissue::CutPhase::kFriction) {
@@ -105,7 +114,7 @@ SceneRun runScene(const SceneDef& scene) {
     edited_last = c.edited_this_step;
     world.takeEvents();
   }
-  out.rows = {idle, pressing, cutting, edit_frames, after_edit, edit, remap, rebuild};
+  out.rows = {idle, pressing, cutting, edit_frames, after_edit, edit, remap, rebuild, edit_with_remap, interacting};
   out.vertices = world.vertexCount();
   out.edits = world.cutting().edits;
   out.components = world.cutting().components;
@@ -150,6 +159,43 @@ std::string table(const std::string& path, const SceneDef& scene, const std::vec
     out << buf;
   }
   out << "\n";
+  // The Cutting issue's targets, each against the median over the runs of that
+  // run's figure (max: the largest over the runs).
+  auto figure = [&](std::size_t row, int which) {
+    std::vector<double> v;
+    for (const SceneRun& r : runs) {
+      const Stats s = stats(r.rows[row]);
+      if (s.count == 0) continue;
+      v.push_back(which == 0 ? s.median : which == 1 ? s.p99 : s.max);
+    }
+    if (v.empty()) return -1.0;
+    return which == 2 ? *std::max_element(v.begin(), v.end()) : medianOf(v);
+  };
+  struct Target {
+    const char* what;
+    std::size_t row;
+    int which;
+    double limit;
+  };
+  const Target targets[] = {
+      {"the edit with its collision updates: p99 <= 50 us", 8, 1, 50.0},
+      {"any frame containing an edit (solver update included): max <= 1000 us", 3, 2, 1000.0},
+      {"the frame after an edit (LR/hybrid: the solver update's rebuild): max <= 1000 us", 4, 2, 1000.0},
+      {"full step while cutting: median <= 300 us", 9, 0, 300.0},
+      {"full step otherwise (blade not touching): median <= 100 us", 0, 0, 100.0},
+  };
+  out << "| target | measured µs | verdict |\n|---|---|---|\n";
+  for (const Target& t : targets) {
+    const double v = figure(t.row, t.which);
+    char line[256];
+    if (v < 0) {
+      std::snprintf(line, sizeof line, "| %s | - | no such frames |\n", t.what);
+    } else {
+      std::snprintf(line, sizeof line, "| %s | %.1f | %s |\n", t.what, v, v <= t.limit ? "met" : "**missed**");
+    }
+    out << line;
+  }
+  out << "\n";
   return out.str();
 }
 
@@ -166,7 +212,7 @@ int main(int argc, char** argv) {
     } else if (a == "-h" || a == "--help" || a.rfind("--", 0) == 0) {
       std::fprintf(a == "-h" || a == "--help" ? stdout : stderr,
                    "usage: bench_cut [--runs N] [scene.json ...]\n"
-                   "  default: 3 runs of assets/scenes/cut.json and cut_hybrid.json, written to docs/results/cut.md\n");
+                   "  default: 3 runs of assets/scenes/cut.json and cut_surface.json, written to docs/results/cut.md\n");
       return a == "-h" || a == "--help" ? 0 : 2;
     } else {
       scenes.push_back(a);
@@ -175,7 +221,7 @@ int main(int argc, char** argv) {
   const bool default_scenes = scenes.empty();
   if (default_scenes) {
     scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut.json");
-    scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut_hybrid.json");
+    scenes.push_back(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut_surface.json");
   }
   std::vector<SceneDef> defs;
   for (const std::string& s : scenes) {

@@ -78,7 +78,7 @@ using Bvh = fcl::BVHModel<fcl::AABBd>;
 // Spare tree vertices per patch: a cut re-points a patch's triangles onto at most a
 // few new (duplicated) vertices at a time; when they run out the patch is rebuilt.
 // A progressing cut adds about two per edit to the patches along it: with 4 slots
-// every other edit of cut_hybrid.json rebuilt a patch (remap 30-45 us against 5-10
+// every other edit of the hybrid cut scene (cut.json) rebuilt a patch (remap 30-45 us against 5-10
 // us), with 8 none of its later edits does.
 constexpr int kSpareSlots = 8;
 // Changed triangles one patch can re-point in one call (more: it is rebuilt).

@@ -191,10 +191,11 @@ TEST(CutScene, ForceCurveHasFig7Shape) {
   expectFig7Shape(runCut(p), p.K, p.F, p.t_end);
 }
 
-// The shipped hybrid cut scene (the default 1142-vertex vessel, fixed 3 mm
-// regions) cuts right across with the same curve.
+// The shipped cut scene (the hybrid body on the default 1142-vertex vessel,
+// fixed 2 mm regions) cuts right across with the same curve.
 TEST(CutScene, ShippedHybridSceneHasFig7Shape) {
-  World world = World::fromSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut_hybrid.json");
+  World world = World::fromSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut.json");
+  ASSERT_EQ(world.scene().tissue.model, ModelKind::kHybrid);
   ASSERT_TRUE(world.scene().cutting.has_value());
   ASSERT_EQ(world.scene().tools.size(), 1u);
   const double K = world.scene().cutting->fracture_threshold, F = world.scene().cutting->friction;
@@ -387,7 +388,7 @@ TEST(CutSceneSoak, ManyRandomBladePathsKeepEveryInvariant) { randomPaths(100, 60
 // The shipped cut scenes load, and the short one runs to two pieces.
 TEST(CutScene, ShippedScenesLoadAndTransect) {
   const std::string dir = std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/";
-  for (const char* name : {"cut.json", "transect.json"}) {
+  for (const char* name : {"cut.json", "cut_surface.json", "transect.json"}) {
     World world = World::fromSceneFile(dir + name);
     EXPECT_TRUE(world.cutting().active) << name;
     for (int k = 0; k < 5; ++k) ASSERT_TRUE(world.step()) << name;
