@@ -718,7 +718,8 @@ void readMesh(const json& j, const std::string& where, const std::string& base_d
 void readIntegrator(const json& j, const std::string& where, tissue::IntegratorDef& d) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where,
-                    {"kind", "substeps", "newton_tolerance", "max_newton_iterations", "chord_iterations", "max_speed"});
+                    {"kind", "substeps", "newton_tolerance", "max_newton_iterations", "chord_iterations", "max_speed",
+                     "linearize_free_motion"});
   if (const json* kind = Reader::find(j, "kind")) {
     const std::string kind_where = where + "/kind";
     if (!kind->is_string())
@@ -732,6 +733,7 @@ void readIntegrator(const json& j, const std::string& where, tissue::IntegratorD
   optional(j, where, "max_newton_iterations", d.max_newton_iterations, kInt);
   optional(j, where, "chord_iterations", d.chord_iterations, kInt);
   optional(j, where, "max_speed", d.max_speed, numberIn("m/s"));
+  optional(j, where, "linearize_free_motion", d.linearize_free_motion, kBool);
 }
 
 PinDef readPin(const json& j, const std::string& where) {

@@ -271,6 +271,14 @@ TEST(SceneErrorTest, FieldsOfAnotherKindAreRejected) {
   EXPECT_EQ(errorAt(R"({"tissue": {}, "loads": [{"target": "vertex_normal", "count": 3}]})"), "/loads/0/count");
   EXPECT_EQ(errorAt(R"({"tissue": {}, "loads": [{"target": "random_vertices", "vertex": 3}]})"), "/loads/0/vertex");
   EXPECT_EQ(errorAt(R"({"tissue": {}, "loads": [{"ramp_time": 0.1}]})"), "/loads/0/ramp_time");
+  // Only implicit Euler iterates a free step, so only it can linearise one.
+  const InputError linearize = parseError(
+      R"({"tissue": {"integrator": {"kind": "fast_implicit", "linearize_free_motion": true}}})");
+  EXPECT_EQ(linearize.where(), "/tissue/integrator/linearize_free_motion");
+  EXPECT_TRUE(contains(linearize.what(), "implicit_euler only")) << linearize.what();
+  const SceneDef accepted =
+      parseScene(R"({"tissue": {"integrator": {"kind": "implicit_euler", "linearize_free_motion": true}}})");
+  EXPECT_TRUE(accepted.tissue.integrator.linearize_free_motion);
 }
 
 TEST(SceneErrorTest, WrongTypes) {
@@ -292,6 +300,8 @@ TEST(SceneErrorTest, WrongTypes) {
             "/tissue/pins/0/vertices/1");
   EXPECT_EQ(errorAt(R"({"tissue": {"mesh": {"asset": 5}}})"), "/tissue/mesh/asset");
   EXPECT_EQ(errorAt(R"({"tissue": {"integrator": {"kind": 1}}})"), "/tissue/integrator/kind");
+  EXPECT_EQ(errorAt(R"({"tissue": {"integrator": {"linearize_free_motion": 1}}})"),
+            "/tissue/integrator/linearize_free_motion");
 }
 
 TEST(SceneErrorTest, MeshNeedsExactlyOneSource) {

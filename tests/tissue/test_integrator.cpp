@@ -401,5 +401,73 @@ TEST(Integrator, LinearlyImplicitSettlesWhereTheRestMatrixDoesNot) {
   EXPECT_LT(factorisations, 30);
 }
 
+// linearize_free_motion: a step with no contact and no external load is
+// linearly implicit's (one iteration, the same state to the bit), while a loaded
+// step or one with a contact spring is implicit Euler's, iterated to the
+// tolerance; the option belongs to implicit Euler only.
+TEST(Integrator, LinearizedFreeMotionIsOneIterationOnlyWhileNothingActsFromOutside) {
+  const ClampedVessel v((MaterialDef()));
+  IntegratorDef iterated;  // implicit Euler
+  iterated.newton_tolerance = 1e-6;
+  IntegratorDef flagged = iterated;
+  flagged.linearize_free_motion = true;
+  IntegratorDef linear;
+  linear.kind = IntegratorKind::kLinearlyImplicit;
+
+  // A free recoil: the wall released from a 0.2 mm dent, nothing acting on it.
+  MassSpringState dented = makeState(v.model);
+  const Points3 normals = vertexNormals(v.mesh.vertices, v.mesh.triangles);
+  dented.x.col(v.midVertex()) -= 2e-4 * normals.col(v.midVertex());
+  auto free_run = [&](const IntegratorDef& def, int* max_iterations) {
+    Integrator integrator(v.model, def);
+    MassSpringState state = dented;
+    for (int k = 0; k < 5; ++k) {
+      const StepReport r = integrator.step(v.model, state, 1e-3);
+      EXPECT_TRUE(r.stable && r.converged) << r.failure;
+      *max_iterations = std::max(*max_iterations, r.iterations);
+    }
+    return state;
+  };
+  int it_flagged = 0, it_linear = 0, it_iterated = 0;
+  const MassSpringState a = free_run(flagged, &it_flagged);
+  const MassSpringState b = free_run(linear, &it_linear);
+  const MassSpringState c = free_run(iterated, &it_iterated);
+  EXPECT_EQ(it_flagged, 1);
+  EXPECT_EQ(a.x, b.x);
+  EXPECT_EQ(a.v, b.v);
+  EXPECT_GT(it_iterated, 1);  // the plain step iterates, so the test above can fail
+  EXPECT_GT((a.x - c.x).norm(), 0.0);
+
+  // Under a load, or with a contact spring, the flag changes nothing.
+  Integrator loaded_flagged(v.model, flagged), loaded_plain(v.model, iterated);
+  EXPECT_EQ(loadedRun(v, v.model, loaded_flagged, 4).x, loadedRun(v, v.model, loaded_plain, 4).x);
+  ContactSpring spring;
+  spring.nodes = {v.midVertex(), -1, -1, -1};
+  spring.weights = {1.0, 0.0, 0.0, 0.0};
+  spring.normal_W = -normals.col(v.midVertex());  // pushes the wall inward
+  spring.offset = 2e-4 - spring.normal_W.dot(v.model.rest_positions.col(v.midVertex()));
+  spring.stiffness = 300.0;
+  const std::vector<ContactSpring> springs{spring};
+  Integrator contact_flagged(v.model, flagged), contact_plain(v.model, iterated);
+  MassSpringState s0 = makeState(v.model), s1 = makeState(v.model);
+  for (int k = 0; k < 4; ++k) {
+    const StepReport r0 = contact_flagged.step(v.model, s0, 1e-3, springs);
+    const StepReport r1 = contact_plain.step(v.model, s1, 1e-3, springs);
+    EXPECT_EQ(r0.iterations, r1.iterations);
+    EXPECT_GT(r0.iterations, 1) << "step " << k;
+  }
+  EXPECT_EQ(s0.x, s1.x);
+
+  IntegratorDef wrong;
+  wrong.kind = IntegratorKind::kFastImplicit;
+  wrong.linearize_free_motion = true;
+  try {
+    validate(wrong, "integrator");
+    ADD_FAILURE() << "fast_implicit with linearize_free_motion was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("integrator.linearize_free_motion"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace sutura::tissue

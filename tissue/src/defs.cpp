@@ -143,6 +143,11 @@ void validate(const IntegratorDef& def, const std::string& where) {
                     join(where, "max_newton_iterations"));
   requireIntInRange(def.chord_iterations, 1, kMaxIterationCount, join(where, "chord_iterations"));
   requirePositive(def.max_speed, join(where, "max_speed"), "m/s");
+  if (def.linearize_free_motion && def.kind != IntegratorKind::kImplicitEuler) {
+    throw InputError(join(where, "linearize_free_motion"),
+                     std::string("applies to implicit_euler only (the other kinds do not iterate a free step); kind is ") +
+                         toString(def.kind));
+  }
 }
 
 }  // namespace sutura::tissue

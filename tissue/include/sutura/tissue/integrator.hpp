@@ -25,6 +25,15 @@ struct IntegratorDef {
   double newton_tolerance = 1e-9;   // residual norm relative to the load scale
   int max_newton_iterations = 25;
   int chord_iterations = 1;         // fast implicit: back-substitutions per substep
+  // Implicit Euler only: a step with nothing acting on the body from outside
+  // (no contact spring and a zero external load; gravity may act) takes one
+  // Newton iteration on the kept tangent, as linearly implicit does, instead
+  // of iterating to newton_tolerance. Such a step is a body recoiling or
+  // settling on its own (a cut's lips after the blade has left): smooth, with
+  // no contact set to switch, where the linearised backward-Euler step is the
+  // usual real-time choice and has the same rest state. Steps with contacts
+  // or loads are iterated as before. Off by default.
+  bool linearize_free_motion = false;
   double max_speed = 10.0;          // m/s; faster motion is reported as instability
 };
 
