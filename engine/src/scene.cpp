@@ -398,6 +398,7 @@ void checkScene(const SceneDef& scene, const FieldPath& root) {
     if (!(d.boundary_fraction > 0)) throw InputError(l.field("boundary_fraction").str(), "must be > 0, got " + formatNumber(d.boundary_fraction));
     checkFinite(d.release_tolerance, l.field("release_tolerance"), "m");
     if (!(d.release_tolerance > 0)) throw InputError(l.field("release_tolerance").str(), "must be > 0, got " + formatNumber(d.release_tolerance) + " m");
+    checkNonNegative(d.growth_tolerance, l.field("growth_tolerance"), "m");
     if (d.check_interval < 1) throw InputError(l.field("check_interval").str(), "must be >= 1, got " + std::to_string(d.check_interval));
     if (!std::isfinite(d.change_budget_us) || d.change_budget_us < 0.0)
       throw InputError(l.field("change_budget_us").str(), "must be finite and >= 0 us, got " + formatNumber(d.change_budget_us));
@@ -788,13 +789,14 @@ PinDef readPin(const json& j, const std::string& where) {
 void readLocalization(const json& j, const std::string& where, tissue::LocalizationDef& d) {
   Reader::requireObject(j, where);
   Reader::checkKeys(j, where, {"initial_radius", "growth_step", "max_radius", "boundary_fraction", "release_tolerance",
-                               "check_interval", "simulate_all", "change_budget_us"});
+                               "growth_tolerance", "check_interval", "simulate_all", "change_budget_us"});
   optional(j, where, "initial_radius", d.initial_radius, numberIn("m"));
   optional(j, where, "change_budget_us", d.change_budget_us, numberIn("us"));
   optional(j, where, "growth_step", d.growth_step, numberIn("m"));
   optional(j, where, "max_radius", d.max_radius, numberIn("m"));
   optional(j, where, "boundary_fraction", d.boundary_fraction, numberIn(""));
   optional(j, where, "release_tolerance", d.release_tolerance, numberIn("m"));
+  optional(j, where, "growth_tolerance", d.growth_tolerance, numberIn("m"));
   optional(j, where, "check_interval", d.check_interval, kInt);
   optional(j, where, "simulate_all", d.simulate_all, kBool);
 }

@@ -324,6 +324,13 @@ TEST(SceneErrorTest, NonPositiveStiffnessAndMass) {
   EXPECT_EQ(errorAt(R"({"tissue": {"integrator": {"substeps": 0}}})"), "/tissue/integrator/substeps");
 }
 
+TEST(SceneErrorTest, BadGrowthTolerance) {
+  EXPECT_EQ(errorAt(R"({"tissue": {"localization": {"growth_tolerance": -1e-6}}})"), "/tissue/localization/growth_tolerance");
+  EXPECT_EQ(errorAt(R"({"tissue": {"localization": {"growth_tolerance": "50um"}}})"), "/tissue/localization/growth_tolerance");
+  const SceneDef ok = parseScene(R"({"tissue": {"localization": {"growth_tolerance": 5e-5}}})");
+  EXPECT_EQ(ok.tissue.localization.growth_tolerance, 5e-5);
+}
+
 TEST(SceneErrorTest, BadTimeStep) {
   EXPECT_EQ(errorAt(R"({"tissue": {}, "time_step": 0})"), "/time_step");
   EXPECT_EQ(errorAt(R"({"tissue": {}, "time_step": -1e-3})"), "/time_step");

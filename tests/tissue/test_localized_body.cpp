@@ -431,6 +431,46 @@ TEST(LocalizedBody, ZeroGrowthStepKeepsTheRegionFixed) {
   EXPECT_LT(vertices, 120);
 }
 
+// growth_tolerance: the boundary fraction alone is scale-free (2 mm regions
+// growing to 4 mm while the boundary moves more than 5% of the peak grow the
+// same under GF 20 mN and 500 mN); with an absolute floor of 50 um only the
+// load that bends the boundary by more than it grows its regions. Measured on
+// the default vessel (docs/hybrid.md, "Growth with an absolute floor"): 20 mN
+// keeps 87 region vertices, 500 mN grows to 366, and both then meet the GF
+// goals (mid-span within 10% of the full model, outside motion >= 90% of the
+// fully simulated hybrid's), which neither fixed size does at both loads.
+TEST(LocalizedBody, GrowthToleranceGrowsOnlyUnderTheLargerLoad) {
+  LocalizationDef relative;
+  relative.initial_radius = 2e-3;
+  relative.growth_step = 2e-3;
+  relative.max_radius = 4e-3;
+  LocalizationDef absolute = relative;
+  absolute.growth_tolerance = 50e-6;
+  std::vector<int> small_rel, large_rel, small_abs, large_abs;
+  localizedUnderGlobalLoad(LocalizedKind::kHybrid, relative, 0.02, &small_rel);
+  localizedUnderGlobalLoad(LocalizedKind::kHybrid, relative, 0.5, &large_rel);
+  localizedUnderGlobalLoad(LocalizedKind::kHybrid, absolute, 0.02, &small_abs);
+  localizedUnderGlobalLoad(LocalizedKind::kHybrid, absolute, 0.5, &large_abs);
+  std::vector<int> fixed2;
+  localizedUnderGlobalLoad(LocalizedKind::kHybrid, fixedRegions(2e-3), 0.02, &fixed2);
+  std::printf("region vertices, 2 mm growing to 4 mm: relative only %zu (20 mN) / %zu (500 mN); with 50 um %zu / %zu; "
+              "fixed 2 mm %zu\n", small_rel.size(), large_rel.size(), small_abs.size(), large_abs.size(), fixed2.size());
+  EXPECT_EQ(small_rel.size(), large_rel.size());  // scale-free: the same growth at both loads
+  EXPECT_GT(small_rel.size(), fixed2.size());     // and it did grow
+  EXPECT_EQ(small_abs.size(), fixed2.size());     // the floor keeps 20 mN at 2 mm
+  EXPECT_EQ(large_abs.size(), large_rel.size());  // and lets 500 mN grow to 4 mm
+
+  const Vessel& v = vessel();
+  LocalizationDef bad = absolute;
+  bad.growth_tolerance = -1e-6;
+  try {
+    LocalizedBody body(v.mesh, v.surface, LocalizedKind::kHybrid, calibration().fitted, bad, IntegratorDef{});
+    ADD_FAILURE() << "a negative growth_tolerance was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("growth_tolerance"), std::string::npos) << e.what();
+  }
+}
+
 // A region change too large for one frame's budget is spread over frames: the
 // old system (here the centerline alone, carrying the loads) keeps stepping
 // while the new one is built and factored in slices. Its swap carries the state

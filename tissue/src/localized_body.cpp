@@ -237,6 +237,9 @@ struct LocalizedBody::Impl {
       throw InputError("localization", "radii must satisfy 0 < initial_radius <= max_radius, growth_step >= 0, "
                                        "boundary_fraction > 0, release_tolerance > 0, check_interval >= 1");
     }
+    if (!(ldef.growth_tolerance >= 0) || !std::isfinite(ldef.growth_tolerance)) {
+      throw InputError("localization.growth_tolerance", "must be finite and >= 0 m, got " + std::to_string(ldef.growth_tolerance));
+    }
     if (!(ldef.change_budget_us >= 0) || !std::isfinite(ldef.change_budget_us)) {
       throw InputError("localization.change_budget_us", "must be finite and >= 0, got " + std::to_string(ldef.change_budget_us));
     }
@@ -927,7 +930,8 @@ struct LocalizedBody::Impl {
       for (const auto& [w, len] : adjacency.of(v)) on_boundary |= !active.in_region[w] && !surface.pinned[w];
       if (on_boundary) boundary = std::max(boundary, offset[v]);
     }
-    const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > ldef.release_tolerance &&
+    const double floor = ldef.growth_tolerance > 0 ? ldef.growth_tolerance : ldef.release_tolerance;
+    const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > floor &&
                       ldef.growth_step > 0 && radius + ldef.growth_step <= ldef.max_radius + 1e-12;
     const std::vector<double> d = now.empty() ? std::vector<double>(X.cols(), std::numeric_limits<double>::infinity())
                                               : adjacency.distances(now, radius);

@@ -28,7 +28,12 @@ enum class LocalizedKind { kLR, kHybrid };
 // grows by `growth_step` while its boundary layer (the region vertices next
 // to the non-simulated ones) still moves more than `boundary_fraction` of the
 // region's peak displacement, both measured from where the vertices would be
-// if not simulated (rest for LR, rebuilt for hybrid), up to `max_radius`.
+// if not simulated (rest for LR, rebuilt for hybrid), and more than
+// `growth_tolerance` (m; 0: release_tolerance) in absolute terms, up to
+// `max_radius`. The fraction alone is scale-free: a point or group load grows
+// its region the same at 20 mN and at 500 mN. The absolute floor is the error
+// a vertex left to the centerline may carry, so small loads keep small regions
+// and only loads that bend the boundary by more than it grow them.
 // Vertices farther than `initial_radius` from every load that have settled
 // (within `release_tolerance` of that position, and slower than
 // release_tolerance per ms) are released.
@@ -38,6 +43,7 @@ struct LocalizationDef {
   double max_radius = 16.0e-3;      // m
   double boundary_fraction = 0.05;
   double release_tolerance = 1.0e-6;  // m
+  double growth_tolerance = 0.0;      // m; 0: release_tolerance (see above)
   int check_interval = 5;           // frames between growth / release checks
   bool simulate_all = false;        // every vertex in one region: the localization-free reference
   // A region change (a new region for a load, a release) is built and
