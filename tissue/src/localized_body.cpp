@@ -930,7 +930,7 @@ struct LocalizedBody::Impl {
       for (const auto& [w, len] : adjacency.of(v)) on_boundary |= !active.in_region[w] && !surface.pinned[w];
       if (on_boundary) boundary = std::max(boundary, offset[v]);
     }
-    const double floor = ldef.growth_tolerance > 0 ? ldef.growth_tolerance : ldef.release_tolerance;
+    const double floor = std::max(ldef.growth_tolerance, ldef.release_tolerance);
     const bool grow = !now.empty() && boundary > ldef.boundary_fraction * peak && boundary > floor &&
                       ldef.growth_step > 0 && radius + ldef.growth_step <= ldef.max_radius + 1e-12;
     const std::vector<double> d = now.empty() ? std::vector<double>(X.cols(), std::numeric_limits<double>::infinity())

@@ -29,7 +29,7 @@ enum class LocalizedKind { kLR, kHybrid };
 // to the non-simulated ones) still moves more than `boundary_fraction` of the
 // region's peak displacement, both measured from where the vertices would be
 // if not simulated (rest for LR, rebuilt for hybrid), and more than
-// `growth_tolerance` (m; 0: release_tolerance) in absolute terms, up to
+// `growth_tolerance` and `release_tolerance` (m) in absolute terms, up to
 // `max_radius`. The fraction alone is scale-free: a point or group load grows
 // its region the same at 20 mN and at 500 mN. The absolute floor is the error
 // a vertex left to the centerline may carry, so small loads keep small regions
@@ -43,7 +43,7 @@ struct LocalizationDef {
   double max_radius = 16.0e-3;      // m
   double boundary_fraction = 0.05;
   double release_tolerance = 1.0e-6;  // m
-  double growth_tolerance = 0.0;      // m; 0: release_tolerance (see above)
+  double growth_tolerance = 0.0;      // m; the growth floor (see above), at least release_tolerance
   int check_interval = 5;           // frames between growth / release checks
   bool simulate_all = false;        // every vertex in one region: the localization-free reference
   // A region change (a new region for a load, a release) is built and
