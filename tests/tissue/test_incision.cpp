@@ -9,6 +9,7 @@
 #include <numbers>
 #include <random>
 #include <set>
+#include <stdexcept>
 
 namespace sutura::tissue {
 namespace {
@@ -308,6 +309,48 @@ double cutLength(const Tissue& t, const IncisionResult& r) {
   double len = 0.0;
   for (const auto& e : r.cut_edges) len += (t.mesh.vertices.col(e[0]) - t.mesh.vertices.col(e[1])).norm();
   return len;
+}
+
+// The edge index against std::map over random inserts, overwrites and erases
+// on a small key range (long probe runs, wrap-around at the table's end, the
+// backward shift after erases), checked entry by entry after every operation
+// batch, and through its growth from empty.
+TEST(EdgeIndex, AgreesWithAMapUnderRandomInsertsAndErases) {
+  EdgeIndex index;
+  std::map<std::uint64_t, int> reference;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> vertex(0, 60), op(0, 9), value(0, 1 << 20);
+  auto key = [&] {
+    int a = vertex(rng), b = vertex(rng);
+    if (a > b) std::swap(a, b);
+    return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
+  };
+  for (int round = 0; round < 200; ++round) {
+    for (int k = 0; k < 50; ++k) {
+      const std::uint64_t e = key();
+      if (op(rng) < 6) {
+        const int v = value(rng);
+        index.set(e, v);
+        reference[e] = v;
+      } else {
+        EXPECT_EQ(index.erase(e), reference.erase(e) == 1);
+      }
+    }
+    ASSERT_EQ(index.size(), reference.size()) << "round " << round;
+    for (int a = 0; a <= 60; ++a)
+      for (int b = a; b <= 60; ++b) {
+        const std::uint64_t e = (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint32_t>(b);
+        const auto it = reference.find(e);
+        ASSERT_EQ(index.find(e), it == reference.end() ? -1 : it->second) << "edge " << a << "-" << b << ", round " << round;
+        EXPECT_EQ(index.contains(e), it != reference.end());
+      }
+  }
+  EXPECT_THROW(index.at(~std::uint64_t{0} - 1), std::out_of_range);
+  EdgeIndex reserved;
+  reserved.reserve(1000);
+  for (int v = 0; v < 1000; ++v) reserved.set(static_cast<std::uint64_t>(v) << 32 | (v + 1), v);
+  for (int v = 0; v < 1000; ++v) EXPECT_EQ(reserved.at(static_cast<std::uint64_t>(v) << 32 | (v + 1)), v);
+  EXPECT_EQ(reserved.size(), 1000u);
 }
 
 TEST(Incision, SlitAcrossTheTopOfTheVessel) {

@@ -2,11 +2,13 @@
 #include <sutura/tissue/incision.hpp>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <numeric>
 #include <span>
+#include <stdexcept>
 #include <string>
 
 namespace sutura::tissue {
@@ -165,16 +167,14 @@ class Editor {
   }
   void touchEdge(int a, int b) {
     const std::uint64_t key = edgeKey(a, b);
-    if (auto it = inc_.spring_of_edge.find(key); it != inc_.spring_of_edge.end()) {
-      const int s = it->second;
+    if (const int s = inc_.spring_of_edge.find(key); s >= 0) {
       if (inc_.spring_stamp[s] != inc_.stamp) {
         inc_.spring_stamp[s] = inc_.stamp;
         touched_springs_.push_back(s);
         energy_before_ += springEnergy(s);
       }
     }
-    if (auto it = inc_.bending_of_edge.find(key); it != inc_.bending_of_edge.end()) {
-      const int h = it->second;
+    if (const int h = inc_.bending_of_edge.find(key); h >= 0) {
       if (inc_.bending_stamp[h] != inc_.stamp) {
         inc_.bending_stamp[h] = inc_.stamp;
         touched_hinges_.push_back(h);
@@ -522,12 +522,12 @@ void Editor::applyFlip(FlipRecord& r) {
   const std::uint64_t old_key = edgeKey(a, b), new_key = edgeKey(c, d);
   r.spring = inc_.spring_of_edge.at(old_key);
   inc_.spring_of_edge.erase(old_key);
-  inc_.spring_of_edge[new_key] = r.spring;
+  inc_.spring_of_edge.set(new_key, r.spring);
   model_.springs.i[r.spring] = std::min(c, d);
   model_.springs.j[r.spring] = std::max(c, d);
   r.hinge = inc_.bending_of_edge.at(old_key);
   inc_.bending_of_edge.erase(old_key);
-  inc_.bending_of_edge[new_key] = r.hinge;
+  inc_.bending_of_edge.set(new_key, r.hinge);
   r.old_nodes = model_.bending.nodes[r.hinge];
   model_.bending.nodes[r.hinge] = {c, d, b, a};
   for (int t : {r.t0, r.t1}) touchTriangle(t);
@@ -544,11 +544,11 @@ void Editor::undoFlip(const FlipRecord& r) {
   erase(inc_.vertex_triangles[r.d], r.t0);
   const std::uint64_t old_key = edgeKey(r.a, r.b), new_key = edgeKey(r.c, r.d);
   inc_.spring_of_edge.erase(new_key);
-  inc_.spring_of_edge[old_key] = r.spring;
+  inc_.spring_of_edge.set(old_key, r.spring);
   model_.springs.i[r.spring] = std::min(r.a, r.b);
   model_.springs.j[r.spring] = std::max(r.a, r.b);
   inc_.bending_of_edge.erase(new_key);
-  inc_.bending_of_edge[old_key] = r.hinge;
+  inc_.bending_of_edge.set(old_key, r.hinge);
   model_.bending.nodes[r.hinge] = r.old_nodes;
 }
 
@@ -860,16 +860,15 @@ void Editor::split(const std::vector<std::uint64_t>& cut) {
     SpringSet& sp = model_.springs;
     BendingSet& bs = model_.bending;
     auto removeHinge = [&](std::uint64_t key) {
-      auto it = inc_.bending_of_edge.find(key);
-      if (it == inc_.bending_of_edge.end()) return;
-      const int h = it->second, last = bs.size() - 1;
-      inc_.bending_of_edge.erase(it);
+      const int h = inc_.bending_of_edge.find(key), last = bs.size() - 1;
+      if (h < 0) return;
+      inc_.bending_of_edge.erase(key);
       if (h != last) {
         bs.nodes[h] = bs.nodes[last];
         bs.stiffness[h] = bs.stiffness[last];
         bs.rest_angle[h] = bs.rest_angle[last];
         bs.damping[h] = bs.damping[last];
-        inc_.bending_of_edge[edgeKey(bs.nodes[h][0], bs.nodes[h][1])] = h;
+        inc_.bending_of_edge.set(edgeKey(bs.nodes[h][0], bs.nodes[h][1]), h);
         inc_.bending_stamp[h] = inc_.bending_stamp[last];
       }
       bs.nodes.pop_back();
@@ -893,13 +892,12 @@ void Editor::split(const std::vector<std::uint64_t>& cut) {
           relabel(sp.i[s], v, id[w0]);
           relabel(sp.j[s], v, id[w0]);
           inc_.spring_of_edge.erase(key);
-          inc_.spring_of_edge[edgeKey(id[w0], u)] = s;
-          if (auto it = inc_.bending_of_edge.find(key); it != inc_.bending_of_edge.end()) {
-            const int h = it->second;
+          inc_.spring_of_edge.set(edgeKey(id[w0], u), s);
+          if (const int h = inc_.bending_of_edge.find(key); h >= 0) {
             relabel(bs.nodes[h][0], v, id[w0]);
             relabel(bs.nodes[h][1], v, id[w0]);
-            inc_.bending_of_edge.erase(it);
-            inc_.bending_of_edge[edgeKey(id[w0], u)] = h;
+            inc_.bending_of_edge.erase(key);
+            inc_.bending_of_edge.set(edgeKey(id[w0], u), h);
           }
         }
         continue;
@@ -914,11 +912,11 @@ void Editor::split(const std::vector<std::uint64_t>& cut) {
       sp.stiffness[s] = k0;
       sp.damping[s] = k_.stiffness_damping * k0;
       inc_.spring_of_edge.erase(key);
-      inc_.spring_of_edge[edgeKey(id[w0], u)] = s;
+      inc_.spring_of_edge.set(edgeKey(id[w0], u), s);
       const int s1 = sp.size();
       sp.add(std::min(id[w1], u), std::max(id[w1], u), k1, sp.rest_length[s], k_.stiffness_damping * k1);
       inc_.spring_stamp.push_back(0);
-      inc_.spring_of_edge[edgeKey(id[w1], u)] = s1;
+      inc_.spring_of_edge.set(edgeKey(id[w1], u), s1);
       ++result_.split_edges;
       for (int q = 0; q < 2; ++q) {
         const Triangle& tri = mesh_.triangles[tris[q]];
@@ -933,9 +931,9 @@ void Editor::split(const std::vector<std::uint64_t>& cut) {
       const Triangle& tri = mesh_.triangles[t];
       const int cv = cornerOf(tri, v);
       const int x = tri[(cv + 1) % 3], y = tri[(cv + 2) % 3];
-      auto it = inc_.bending_of_edge.find(edgeKey(x, y));
-      if (it == inc_.bending_of_edge.end()) continue;
-      auto& nd = bs.nodes[it->second];
+      const int h = inc_.bending_of_edge.find(edgeKey(x, y));
+      if (h < 0) continue;
+      auto& nd = bs.nodes[h];
       if (nd[0] == x && nd[1] == y) {
         relabel(nd[2], v, id[q]);
       } else {
@@ -1174,6 +1172,83 @@ void checkSizes(const TriangleMesh& mesh, const MassSpringModel& model, const Ma
 
 }  // namespace
 
+void EdgeIndex::reserve(std::size_t n) {
+  std::size_t capacity = 16;
+  while (capacity < 2 * n) capacity *= 2;
+  if (capacity > table_.size()) rehash(capacity);
+}
+
+// Fibonacci hashing: the top bits of key times 2^64 / phi.
+std::size_t EdgeIndex::home(std::uint64_t key) const {
+  return static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> shift_);
+}
+
+int EdgeIndex::find(std::uint64_t key) const {
+  if (table_.empty()) return -1;
+  const std::size_t mask = table_.size() - 1;
+  for (std::size_t i = home(key);; i = (i + 1) & mask) {
+    const Entry& e = table_[i];
+    if (e.key == key) return e.slot;
+    if (e.key == kEmpty) return -1;
+  }
+}
+
+int EdgeIndex::at(std::uint64_t key) const {
+  const int slot = find(key);
+  if (slot < 0) throw std::out_of_range("EdgeIndex::at: no entry for edge (" + std::to_string(keyLo(key)) + ", " +
+                                        std::to_string(keyHi(key)) + ")");
+  return slot;
+}
+
+void EdgeIndex::set(std::uint64_t key, int slot) {
+  if (2 * (size_ + 1) > table_.size()) rehash(std::max<std::size_t>(16, 2 * table_.size()));
+  const std::size_t mask = table_.size() - 1;
+  for (std::size_t i = home(key);; i = (i + 1) & mask) {
+    Entry& e = table_[i];
+    if (e.key == key) {
+      e.slot = slot;
+      return;
+    }
+    if (e.key == kEmpty) {
+      e = {key, slot};
+      ++size_;
+      return;
+    }
+  }
+}
+
+bool EdgeIndex::erase(std::uint64_t key) {
+  if (table_.empty()) return false;
+  const std::size_t mask = table_.size() - 1;
+  std::size_t i = home(key);
+  while (table_[i].key != key) {
+    if (table_[i].key == kEmpty) return false;
+    i = (i + 1) & mask;
+  }
+  // Backward shift: move up every later entry of the run that may sit in the
+  // hole (its home is not in (hole, its place]), so lookups never meet a gap.
+  std::size_t hole = i;
+  for (std::size_t j = (i + 1) & mask; table_[j].key != kEmpty; j = (j + 1) & mask) {
+    const std::size_t h = home(table_[j].key);
+    const bool stays = hole <= j ? (hole < h && h <= j) : (hole < h || h <= j);
+    if (stays) continue;
+    table_[hole] = table_[j];
+    hole = j;
+  }
+  table_[hole].key = kEmpty;
+  --size_;
+  return true;
+}
+
+void EdgeIndex::rehash(std::size_t capacity) {
+  std::vector<Entry> old = std::move(table_);
+  table_.assign(capacity, Entry{kEmpty, -1});
+  shift_ = 64 - std::countr_zero(capacity);
+  size_ = 0;
+  for (const Entry& e : old)
+    if (e.key != kEmpty) set(e.key, e.slot);
+}
+
 CutSheet cutSheetOf(const collision::BladeView& blade) { return {blade.start, blade.end}; }
 
 SpringConstants springConstants(const MaterialDef& material, const MaterialMapping& mapping) {
@@ -1230,10 +1305,10 @@ IncisionState makeIncisionState(const TriangleMesh& mesh, const MassSpringModel&
   inc.spring_of_edge.reserve(model.springs.size() + model.springs.size() / 4);
   inc.bending_of_edge.reserve(model.bending.size());
   for (int s = 0; s < model.springs.size(); ++s) {
-    inc.spring_of_edge[edgeKey(model.springs.i[s], model.springs.j[s])] = s;
+    inc.spring_of_edge.set(edgeKey(model.springs.i[s], model.springs.j[s]), s);
   }
   for (int h = 0; h < model.bending.size(); ++h) {
-    inc.bending_of_edge[edgeKey(model.bending.nodes[h][0], model.bending.nodes[h][1])] = h;
+    inc.bending_of_edge.set(edgeKey(model.bending.nodes[h][0], model.bending.nodes[h][1]), h);
   }
   for (const MeshEdge& e : buildEdges(mesh)) {
     if (!inc.spring_of_edge.contains(edgeKey(e.v0, e.v1))) {

@@ -23,7 +23,6 @@
 #include <array>
 #include <cstdint>
 #include <span>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -70,6 +69,37 @@ struct IncisionDef {
 // @throws InputError("IncisionDef::<field>", ...).
 void validate(const IncisionDef& def);
 
+// Edge key (lower vertex id in the high 32 bits) -> slot in a spring or
+// hinge set. Open addressing with linear probing in one array: a lookup reads
+// one 16-byte entry where std::unordered_map read a bucket and then a node
+// allocated on its own, and an edit's lookups run cold after the frames that
+// cut nothing. Deletion shifts the probe run back, so there are no tombstones.
+class EdgeIndex {
+ public:
+  // Room for n entries (the table stays at most half full; it also grows itself).
+  void reserve(std::size_t n);
+  // The slot stored for key, or -1.
+  int find(std::uint64_t key) const;
+  bool contains(std::uint64_t key) const { return find(key) >= 0; }
+  // @throws std::out_of_range when key is absent.
+  int at(std::uint64_t key) const;
+  void set(std::uint64_t key, int slot);  // inserts or overwrites
+  bool erase(std::uint64_t key);           // false when absent
+  std::size_t size() const { return size_; }
+
+ private:
+  struct Entry {
+    std::uint64_t key;
+    int slot;
+  };
+  static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};  // no edge has this key
+  std::size_t home(std::uint64_t key) const;
+  void rehash(std::size_t capacity);
+  std::vector<Entry> table_;
+  std::size_t size_ = 0;
+  int shift_ = 64;
+};
+
 // The incision's own state, owned by the caller, one per tissue; it must see
 // every topology edit of that tissue (it holds indices into its arrays).
 struct IncisionState {
@@ -83,8 +113,8 @@ struct IncisionState {
 
   // Derived indices, kept in sync with the mesh and the model by applyIncision.
   std::vector<std::vector<int>> vertex_triangles;
-  std::unordered_map<std::uint64_t, int> spring_of_edge;   // edge key -> springs slot
-  std::unordered_map<std::uint64_t, int> bending_of_edge;  // edge key -> bending slot
+  EdgeIndex spring_of_edge;   // edge key -> springs slot
+  EdgeIndex bending_of_edge;  // edge key -> bending slot
   // Cut edges not yet opened: a one-edge slit has both ends as tips, so neither
   // is duplicated and the edge stays interior until the cut grows.
   std::vector<std::uint64_t> pending_cut_edges;
