@@ -161,28 +161,29 @@ std::string table(const std::string& path, const SceneDef& scene, const std::vec
   out << "\n";
   // The Cutting issue's targets, each against the median over the runs of that
   // run's figure (max: the largest over the runs).
-  auto figure = [&](std::size_t row, int which) {
+  enum class Figure { kMedian, kP99, kMax };
+  auto figure = [&](std::size_t row, Figure which) {
     std::vector<double> v;
     for (const SceneRun& r : runs) {
       const Stats s = stats(r.rows[row]);
       if (s.count == 0) continue;
-      v.push_back(which == 0 ? s.median : which == 1 ? s.p99 : s.max);
+      v.push_back(which == Figure::kMedian ? s.median : which == Figure::kP99 ? s.p99 : s.max);
     }
     if (v.empty()) return -1.0;
-    return which == 2 ? *std::max_element(v.begin(), v.end()) : medianOf(v);
+    return which == Figure::kMax ? *std::max_element(v.begin(), v.end()) : medianOf(v);
   };
   struct Target {
     const char* what;
-    std::size_t row;
-    int which;
+    std::size_t row;  // into SceneRun::rows
+    Figure which;
     double limit;
   };
   const Target targets[] = {
-      {"the edit with its collision updates: p99 <= 50 us", 8, 1, 50.0},
-      {"any frame containing an edit (solver update included): max <= 1000 us", 3, 2, 1000.0},
-      {"the frame after an edit (LR/hybrid: the solver update's rebuild): max <= 1000 us", 4, 2, 1000.0},
-      {"full step while cutting: median <= 300 us", 9, 0, 300.0},
-      {"full step otherwise (blade not touching): median <= 100 us", 0, 0, 100.0},
+      {"the edit with its collision updates: p99 <= 50 us", 8, Figure::kP99, 50.0},
+      {"any frame containing an edit (solver update included): max <= 1000 us", 3, Figure::kMax, 1000.0},
+      {"the frame after an edit (LR/hybrid: the solver update's rebuild): max <= 1000 us", 4, Figure::kMax, 1000.0},
+      {"full step while cutting: median <= 300 us", 9, Figure::kMedian, 300.0},
+      {"full step otherwise (blade not touching): median <= 100 us", 0, Figure::kMedian, 100.0},
   };
   out << "| target | measured µs | verdict |\n|---|---|---|\n";
   for (const Target& t : targets) {

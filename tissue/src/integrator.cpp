@@ -347,8 +347,9 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
   double contact_load = 0.0;
   for (const ContactSpring& c : contacts) contact_load += std::abs(c.force(state.x));
   const double load_scale = std::max(loadScale(model, state.f_ext), contact_load);
-  // Nothing from outside this step (IntegratorDef::linearize_free_motion).
-  const bool free_motion = contacts.empty() && state.f_ext.squaredNorm() == 0.0;
+  // Nothing from outside this step (IntegratorDef::linearize_free_motion; the
+  // load's pass over f_ext is made only when the option asks for it).
+  const bool free_motion = def_.linearize_free_motion && contacts.empty() && state.f_ext.squaredNorm() == 0.0;
 
   for (int sub = 0; sub < def_.substeps; ++sub) {
     if (def_.kind == IntegratorKind::kSymplecticEuler) {
@@ -366,7 +367,7 @@ StepReport Integrator::step(const MassSpringModel& model, MassSpringState& state
       // Jacobian M + h C + h^2 K. Implicit Euler iterates to the tolerance on
       // the tangent (modified Newton, below); the fast variant keeps the
       // rest-state matrix and runs a fixed number of chord iterations.
-      const bool linear = def_.kind == IntegratorKind::kLinearlyImplicit || (def_.linearize_free_motion && free_motion);
+      const bool linear = def_.kind == IntegratorKind::kLinearlyImplicit || free_motion;
       const bool newton = def_.kind == IntegratorKind::kImplicitEuler || linear || !contacts.empty();
       if (!newton && s.prefactored_h != h) {
         s.system.assemble(model, model.rest_positions, 1.0, h, h * h);
