@@ -192,7 +192,7 @@ TEST(CutScene, ForceCurveHasFig7Shape) {
 }
 
 // The shipped cut scene (the hybrid body on the default 1142-vertex vessel,
-// fixed 2 mm regions) cuts right across with the same curve.
+// fixed 2 mm regions, ovalised centerline) cuts right across with the same curve.
 TEST(CutScene, ShippedHybridSceneHasFig7Shape) {
   World world = World::fromSceneFile(std::string(SUTURA_SOURCE_DIR) + "/assets/scenes/cut.json");
   ASSERT_EQ(world.scene().tissue.model, ModelKind::kHybrid);
