@@ -65,6 +65,12 @@ Stats stats(const Row& r) {
 }
 
 // One run of the scene: every frame classified by what it did.
+// SceneRun::rows, in this order (the targets below name their rows by it).
+enum RowId : std::size_t {
+  kIdleRow, kPressingRow, kCuttingRow, kEditFrameRow, kAfterEditRow, kEditRow, kRemapRow, kRebuildRow,
+  kEditWithRemapRow, kInteractingRow,
+};
+
 struct SceneRun {
   std::vector<Row> rows;
   double unit = 0.0;
@@ -114,7 +120,7 @@ SceneRun runScene(const SceneDef& scene) {
     edited_last = c.edited_this_step;
     world.takeEvents();
   }
-  out.rows = {idle, pressing, cutting, edit_frames, after_edit, edit, remap, rebuild, edit_with_remap, interacting};
+  out.rows = {idle, pressing, cutting, edit_frames, after_edit, edit, remap, rebuild, edit_with_remap, interacting};  // RowId order
   out.vertices = world.vertexCount();
   out.edits = world.cutting().edits;
   out.components = world.cutting().components;
@@ -174,16 +180,17 @@ std::string table(const std::string& path, const SceneDef& scene, const std::vec
   };
   struct Target {
     const char* what;
-    std::size_t row;  // into SceneRun::rows
+    RowId row;
     Figure which;
     double limit;
   };
   const Target targets[] = {
-      {"the edit with its collision updates: p99 <= 50 us", 8, Figure::kP99, 50.0},
-      {"any frame containing an edit (solver update included): max <= 1000 us", 3, Figure::kMax, 1000.0},
-      {"the frame after an edit (LR/hybrid: the solver update's rebuild): max <= 1000 us", 4, Figure::kMax, 1000.0},
-      {"full step while cutting: median <= 300 us", 9, Figure::kMedian, 300.0},
-      {"full step otherwise (blade not touching): median <= 100 us", 0, Figure::kMedian, 100.0},
+      {"the edit with its collision updates: p99 <= 50 us", kEditWithRemapRow, Figure::kP99, 50.0},
+      {"any frame containing an edit (solver update included): max <= 1000 us", kEditFrameRow, Figure::kMax, 1000.0},
+      {"the frame after an edit (LR/hybrid: the solver update's rebuild): max <= 1000 us", kAfterEditRow, Figure::kMax,
+       1000.0},
+      {"full step while cutting: median <= 300 us", kInteractingRow, Figure::kMedian, 300.0},
+      {"full step otherwise (blade not touching): median <= 100 us", kIdleRow, Figure::kMedian, 100.0},
   };
   out << "| target | measured µs | verdict |\n|---|---|---|\n";
   for (const Target& t : targets) {
